@@ -1,0 +1,1 @@
+//! Minimum-snap QP (stub).

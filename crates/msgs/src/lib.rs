@@ -1,0 +1,125 @@
+//! Message types of flatflow, defined once for every service, bus backend and bag.
+//!
+//! Every message is a fixed-size `#[repr(C)]` plain struct (so the same type can travel
+//! zero-copy over shared memory), carries a [`SeqStamp`] header, and has a ROS 2 `.msg`
+//! definition in `schemas/` that describes its CDR encoding. Only this crate calls the
+//! codec: [`encode`] and [`decode`] are the one place where bytes become messages.
+#![deny(missing_docs)]
+
+mod codec;
+mod types;
+pub mod viz;
+
+pub use codec::{decode, decode_any, encode, encode_into, MsgError, CDR_LE_HEADER};
+pub use types::*;
+
+use serde::{de::DeserializeOwned, Serialize};
+use std::fmt::Debug;
+use std::marker::PhantomData;
+
+/// A bus message: fixed size, plain data, with a schema and a header.
+pub trait Message:
+    Copy + Send + Sync + 'static + Serialize + DeserializeOwned + PartialEq + Debug
+{
+    /// ROS 2 type name, e.g. `flatflow_msgs/msg/Measurement`.
+    const TYPE_NAME: &'static str;
+    /// ROS 2 `.msg` text including the definitions it depends on (MCAP `ros2msg` encoding).
+    const SCHEMA: &'static str;
+    /// The header.
+    fn header(&self) -> &SeqStamp;
+    /// The header, mutable (publishers fill in `seq`).
+    fn header_mut(&mut self) -> &mut SeqStamp;
+    /// Every float in the message, for the finiteness check done on every decode.
+    fn floats(&self) -> Vec<f64>;
+}
+
+/// A named topic carrying messages of one type.
+#[derive(Debug)]
+pub struct Topic<M> {
+    /// Topic name, ROS style (`/plant/measurement`).
+    pub name: &'static str,
+    _m: PhantomData<fn() -> M>,
+}
+
+impl<M> Topic<M> {
+    /// A topic with this name.
+    pub const fn new(name: &'static str) -> Self {
+        Self {
+            name,
+            _m: PhantomData,
+        }
+    }
+}
+
+impl<M> Clone for Topic<M> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<M> Copy for Topic<M> {}
+
+/// The topics of the pipeline. ARCHITECTURE.md lists producer, consumers and rate of each.
+pub mod topics {
+    use super::*;
+    /// Noisy measurements from the plant, 100 Hz.
+    pub const MEASUREMENT: Topic<Measurement> = Topic::new("/plant/measurement");
+    /// Ground truth from the plant (evaluation only), 100 Hz.
+    pub const TRUE_STATE: Topic<TrueState> = Topic::new("/plant/true_state");
+    /// Control-tick clock from the plant, 10 Hz.
+    pub const CLOCK: Topic<Clock> = Topic::new("/plant/clock");
+    /// Estimated flat state, 100 Hz.
+    pub const FLAT_STATE: Topic<FlatState> = Topic::new("/estimator/flat_state");
+    /// Raw minimum-snap reference window, 10 Hz.
+    pub const REFERENCE_RAW: Topic<ReferenceWindow> = Topic::new("/reference/raw");
+    /// Reference window after the shaper, the one the controller follows, 10 Hz.
+    pub const REFERENCE_SHAPED: Topic<ReferenceWindow> = Topic::new("/reference/shaped");
+    /// Command to the vehicle, 10 Hz.
+    pub const COMMAND: Topic<Command> = Topic::new("/controller/command");
+    /// Deterministic controller diagnostics, 10 Hz.
+    pub const CONTROLLER_DIAG: Topic<ControllerDiag> = Topic::new("/controller/diagnostics");
+    /// Wall-clock timing of the controller, 10 Hz; excluded from determinism checks.
+    pub const TIMING: Topic<Timing> = Topic::new("/diag/timing");
+
+    /// Every pipeline topic with its type name and schema, as the logger records them.
+    pub const ALL: [TopicInfo; 9] = [
+        TopicInfo::of(MEASUREMENT),
+        TopicInfo::of(TRUE_STATE),
+        TopicInfo::of(CLOCK),
+        TopicInfo::of(FLAT_STATE),
+        TopicInfo::of(REFERENCE_RAW),
+        TopicInfo::of(REFERENCE_SHAPED),
+        TopicInfo::of(COMMAND),
+        TopicInfo::of(CONTROLLER_DIAG),
+        TopicInfo::of(TIMING),
+    ];
+
+    /// Topics whose content depends on the wall clock; determinism checks skip them.
+    pub const WALL_CLOCK_TOPICS: [&str; 1] = [TIMING.name];
+
+    /// Looks a topic up by name.
+    pub fn info(name: &str) -> Option<&'static TopicInfo> {
+        ALL.iter().find(|t| t.name == name)
+    }
+}
+
+/// Untyped description of a topic: what a logger or a replayer needs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TopicInfo {
+    /// Topic name.
+    pub name: &'static str,
+    /// ROS 2 type name.
+    pub type_name: &'static str,
+    /// ROS 2 `.msg` schema text.
+    pub schema: &'static str,
+}
+
+impl TopicInfo {
+    /// The description of a typed topic.
+    pub const fn of<M: Message>(t: Topic<M>) -> Self {
+        Self {
+            name: t.name,
+            type_name: M::TYPE_NAME,
+            schema: M::SCHEMA,
+        }
+    }
+}

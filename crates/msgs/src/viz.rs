@@ -1,0 +1,1 @@
+//! Viz types (stub).
