@@ -3,7 +3,13 @@
 //! no async runtime.
 #![deny(missing_docs)]
 
+pub mod config;
+pub mod dynamics;
+pub mod estimator;
 pub mod flatness;
+pub mod fmpc;
+pub mod ident;
 pub mod minsnap;
 pub mod params;
+pub mod pd;
 pub mod trajectory;

@@ -1,0 +1,274 @@
+//! One axis of the FMPC: a condensed QP over an integrator chain, built once.
+
+use super::{chain_zoh, new_solver, status_ok};
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, SupportedConeT};
+use nalgebra::{DMatrix, DVector};
+
+/// The bounded quantity of an axis: c_k = tau * v_k + s_k[state] (or tau * v_k), |c_k| <= max.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundSpec {
+    /// Time constant multiplying the input.
+    pub tau: f64,
+    /// Index of the state added to it, if any.
+    pub state: Option<usize>,
+    /// Bound.
+    pub max: f64,
+}
+
+/// How an axis reached its optimum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AxisOutcome {
+    /// Unconstrained optimum (the linear gain) satisfied every bound, so it is the QP optimum.
+    ClosedForm,
+    /// Clarabel solved it.
+    Solved,
+    /// Clarabel solved it with reduced accuracy.
+    ReducedAccuracy,
+}
+
+/// Optimal plan of one axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisSolution {
+    /// v_0 .. v_{h-1}.
+    pub inputs: Vec<f64>,
+    /// s_1 .. s_h, each padded to 3 entries.
+    pub states: Vec<[f64; 3]>,
+    /// How it was obtained.
+    pub outcome: AxisOutcome,
+    /// Interior-point iterations (0 for the closed form).
+    pub iterations: u32,
+    /// Bounds active at the optimum.
+    pub active_bounds: u32,
+    /// Cost of eq. 23 for this axis.
+    pub cost: f64,
+}
+
+/// The QP of one axis in the variables W: V = T (W - t(s0)).
+struct Qp {
+    solver: DefaultSolver<f64>,
+    /// q(W) = gs s0 + gr r.
+    gs: DMatrix<f64>,
+    gr: DMatrix<f64>,
+    q: Vec<f64>,
+}
+
+/// Bound data: c = m V + phim s0.
+struct Bound {
+    spec: BoundSpec,
+    m: DMatrix<f64>,
+    minv: DMatrix<f64>,
+    phim: DMatrix<f64>,
+}
+
+/// Condensed MPC of one integrator chain.
+pub struct AxisMpc {
+    order: usize,
+    h: usize,
+    q: f64,
+    r: f64,
+    phi_s: DMatrix<f64>,
+    gam_s: DMatrix<f64>,
+    phi_y: DMatrix<f64>,
+    gam_y: DMatrix<f64>,
+    ks: DMatrix<f64>,
+    kr: DMatrix<f64>,
+    bound: Option<Bound>,
+    qp: Option<Qp>,
+    always_solve: bool,
+}
+
+impl AxisMpc {
+    /// Builds the axis for chain `order`, horizon `h`, period `dt`, weights `q` (output error)
+    /// and `r` (input). `always_solve` calls Clarabel every tick even without active bounds.
+    pub fn new(order: usize, h: usize, dt: f64, q: f64, r: f64, bound: Option<BoundSpec>, always_solve: bool) -> Result<Self, String> {
+        let (a, b) = chain_zoh(order, dt);
+        let (phi_s, gam_s) = prediction(&a, &b, h);
+        let rows: Vec<usize> = (0..h).map(|k| k * order).collect();
+        let phi_y = phi_s.select_rows(&rows);
+        let gam_y = gam_s.select_rows(&rows);
+        let hess = gam_y.transpose() * &gam_y * q + DMatrix::identity(h, h) * r;
+        let hinv = hess.clone().try_inverse().ok_or("singular Hessian")?;
+        let ks = -(&hinv * gam_y.transpose() * &phi_y * q);
+        let kr = &hinv * gam_y.transpose() * q;
+        let bound = bound.map(|spec| bound_matrices(spec, order, h, &phi_s, &gam_s)).transpose()?;
+        let need_qp = always_solve || bound.is_some();
+        let qp = if need_qp { Some(build_qp(&hess, &phi_y, &gam_y, q, bound.as_ref())?) } else { None };
+        Ok(Self { order, h, q, r, phi_s, gam_s, phi_y, gam_y, ks, kr, bound, qp, always_solve })
+    }
+
+    /// Solves for initial state `s0` (length = order) and output reference `refs` (length h).
+    /// `None` when the solver fails.
+    pub fn solve(&mut self, s0: &[f64], refs: &[f64]) -> Option<AxisSolution> {
+        let s0 = DVector::from_column_slice(s0);
+        let r = DVector::from_column_slice(refs);
+        let v_unc = &self.ks * &s0 + &self.kr * &r;
+        let bound_ok = self.bound.as_ref().is_none_or(|b| max_abs(&b.command(&v_unc, &s0)) <= b.spec.max * (1.0 + 1e-9));
+        let (v, outcome, iterations) = if bound_ok && !self.always_solve {
+            (v_unc, AxisOutcome::ClosedForm, 0)
+        } else {
+            self.solve_qp(&s0, &r)?
+        };
+        Some(self.solution(&s0, &r, v, outcome, iterations))
+    }
+
+    fn solve_qp(&mut self, s0: &DVector<f64>, r: &DVector<f64>) -> Option<(DVector<f64>, AxisOutcome, u32)> {
+        let qp = self.qp.as_mut()?;
+        let g = &qp.gs * s0 + &qp.gr * r;
+        qp.q.copy_from_slice(g.as_slice());
+        qp.solver.update_q(&qp.q).ok()?;
+        qp.solver.solve();
+        let sol = &qp.solver.solution;
+        let reduced = status_ok(sol.status)?;
+        let w = DVector::from_column_slice(&sol.x);
+        if w.iter().any(|x| !x.is_finite()) {
+            return None;
+        }
+        let v = match &self.bound {
+            Some(b) => &b.minv * (w - &b.phim * s0),
+            None => w,
+        };
+        let outcome = if reduced { AxisOutcome::ReducedAccuracy } else { AxisOutcome::Solved };
+        Some((v, outcome, sol.iterations))
+    }
+
+    fn solution(&self, s0: &DVector<f64>, r: &DVector<f64>, v: DVector<f64>, outcome: AxisOutcome, iterations: u32) -> AxisSolution {
+        let s = &self.phi_s * s0 + &self.gam_s * &v;
+        let states = (0..self.h)
+            .map(|k| std::array::from_fn(|i| if i < self.order { s[k * self.order + i] } else { 0.0 }))
+            .collect();
+        let y = &self.phi_y * s0 + &self.gam_y * &v;
+        let cost = 0.5 * self.q * (y - r).norm_squared() + 0.5 * self.r * v.norm_squared();
+        let active_bounds = self.bound.as_ref().map_or(0, |b| {
+            b.command(&v, s0).iter().filter(|c| c.abs() >= b.spec.max * (1.0 - 1e-6)).count() as u32
+        });
+        AxisSolution { inputs: v.as_slice().to_vec(), states, outcome, iterations, active_bounds, cost }
+    }
+
+    /// The unconstrained optimum (closed-form LQ solution), for tests and comparisons.
+    pub fn unconstrained(&self, s0: &[f64], refs: &[f64]) -> Vec<f64> {
+        let v = &self.ks * DVector::from_column_slice(s0) + &self.kr * DVector::from_column_slice(refs);
+        v.as_slice().to_vec()
+    }
+
+    /// The QP a generic solver would see, in the bounded variables W:
+    /// min 1/2 W' P W + q' W  s.t. A W <= b. For comparisons with other solvers.
+    pub fn qp_data(&self, s0: &[f64], refs: &[f64]) -> Option<(DMatrix<f64>, Vec<f64>, DMatrix<f64>, Vec<f64>)> {
+        let qp = self.qp.as_ref()?;
+        let g = &qp.gs * DVector::from_column_slice(s0) + &qp.gr * DVector::from_column_slice(refs);
+        let (p, a, b) = qp_matrices(&self.hessian(), self.bound.as_ref(), self.h);
+        Some((p, g.as_slice().to_vec(), a, b))
+    }
+
+    /// The bounded quantity c = M V + phim s0 of a plan (None without bounds).
+    pub fn bounded_quantity(&self, s0: &[f64], v: &[f64]) -> Option<Vec<f64>> {
+        let b = self.bound.as_ref()?;
+        let c = b.command(&DVector::from_column_slice(v), &DVector::from_column_slice(s0));
+        Some(c.as_slice().to_vec())
+    }
+
+    fn hessian(&self) -> DMatrix<f64> {
+        self.gam_y.transpose() * &self.gam_y * self.q + DMatrix::identity(self.h, self.h) * self.r
+    }
+}
+
+impl Bound {
+    fn command(&self, v: &DVector<f64>, s0: &DVector<f64>) -> DVector<f64> {
+        &self.m * v + &self.phim * s0
+    }
+}
+
+fn max_abs(v: &DVector<f64>) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// Stacked predictions s_1..s_h = phi_s s0 + gam_s V.
+fn prediction(a: &DMatrix<f64>, b: &DVector<f64>, h: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = a.nrows();
+    let mut phi = DMatrix::zeros(h * n, n);
+    let mut gam = DMatrix::zeros(h * n, h);
+    let mut ak = a.clone();
+    for k in 0..h {
+        phi.view_mut((k * n, 0), (n, n)).copy_from(&ak);
+        ak = a * ak;
+    }
+    for k in 0..h {
+        // s_{k+1} = sum_{i<=k} A^(k-i) B v_i
+        let mut col = b.clone();
+        for i in (0..=k).rev() {
+            gam.view_mut((k * n, i), (n, 1)).copy_from(&col);
+            col = a * col;
+        }
+    }
+    (phi, gam)
+}
+
+/// c_k = tau v_k + s_{k+1}[j], k = 0..h-1: c = m V + phim s0. The state at the end of the
+/// interval, because feedforward linearization evaluates (z_{k+1}, v_k).
+fn bound_matrices(spec: BoundSpec, n: usize, h: usize, phi_s: &DMatrix<f64>, gam_s: &DMatrix<f64>) -> Result<Bound, String> {
+    let mut m = DMatrix::identity(h, h) * spec.tau;
+    let mut phim = DMatrix::zeros(h, n);
+    if let Some(j) = spec.state {
+        for k in 0..h {
+            let row = k * n + j;
+            for c in 0..h {
+                m[(k, c)] += gam_s[(row, c)];
+            }
+            for c in 0..n {
+                phim[(k, c)] = phi_s[(row, c)];
+            }
+        }
+    }
+    let minv = m.clone().try_inverse().ok_or("singular bound map")?;
+    Ok(Bound { spec, m, minv, phim })
+}
+
+/// P, A, b of the QP in W (A W <= b; no rows when unbounded).
+fn qp_matrices(hess: &DMatrix<f64>, bound: Option<&Bound>, h: usize) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+    match bound {
+        Some(b) => {
+            let p = b.minv.transpose() * hess * &b.minv;
+            let mut a = DMatrix::zeros(2 * h, h);
+            for k in 0..h {
+                a[(k, k)] = 1.0;
+                a[(h + k, k)] = -1.0;
+            }
+            (p, a, vec![b.spec.max; 2 * h])
+        }
+        None => (hess.clone(), DMatrix::zeros(0, h), Vec::new()),
+    }
+}
+
+fn build_qp(hess: &DMatrix<f64>, phi_y: &DMatrix<f64>, gam_y: &DMatrix<f64>, q: f64, bound: Option<&Bound>) -> Result<Qp, String> {
+    let h = hess.nrows();
+    // Gradient in V: g = gam' q (phi s0 - r).
+    let gvs = gam_y.transpose() * phi_y * q;
+    let gvr = -(gam_y.transpose() * q);
+    let (gs, gr) = match bound {
+        // V = minv (W - phim s0): q_W = minv' (g - H minv phim s0).
+        Some(b) => (b.minv.transpose() * (&gvs - hess * &b.minv * &b.phim), b.minv.transpose() * &gvr),
+        None => (gvs, gvr),
+    };
+    let (p, a, b) = qp_matrices(hess, bound, h);
+    let a_csc = dense_csc(&a);
+    let cones = if b.is_empty() { vec![] } else { vec![SupportedConeT::NonnegativeConeT(b.len())] };
+    let q0 = vec![0.0; h];
+    let solver = new_solver(&p, &q0, &a_csc, &b, &cones)?;
+    Ok(Qp { solver, gs, gr, q: q0 })
+}
+
+/// Sparse copy of a dense matrix keeping only nonzeros (the bound matrix is +-I).
+fn dense_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
+    let (m, n) = a.shape();
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for j in 0..n {
+        for i in 0..m {
+            if a[(i, j)] != 0.0 {
+                rowval.push(i);
+                nzval.push(a[(i, j)]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
+}
