@@ -1,1 +1,164 @@
-//! placeholder
+//! Controller service: FMPC or PD. Per control tick it takes the flat state stamped at the
+//! tick and the shaped reference window of the tick, and publishes the command, deterministic
+//! diagnostics, and wall-clock timing.
+#![deny(missing_docs)]
+
+use flatflow_bus::{recv_matching, Bus, Publisher, Subscriber};
+use flatflow_core::config::{ControllerKind, RunConfig};
+use flatflow_core::flatness::{FlatState, Input};
+use flatflow_core::fmpc::{Fmpc, FmpcError, FmpcStep, Outcome};
+use flatflow_core::pd::Pd;
+use flatflow_core::trajectory::RefSample;
+use flatflow_msgs::{self as msg, topics, SeqStamp};
+use flatflow_service::{flat_from_msg, input_to_msg, window_samples, ServiceError, ServiceOptions};
+use std::time::Instant;
+
+/// The control law.
+pub enum Law {
+    /// FMPC.
+    Fmpc(Box<Fmpc>),
+    /// PD with feedback linearization.
+    Pd(Pd),
+}
+
+/// A tick's result in message form.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickOutput {
+    /// Command.
+    pub input: Input,
+    /// MODE_*.
+    pub mode: u8,
+    /// Diagnostics.
+    pub diag: msg::ControllerDiag,
+}
+
+impl Law {
+    /// Builds the law the run config asks for.
+    pub fn from_config(cfg: &RunConfig) -> Result<Self, FmpcError> {
+        let c = &cfg.controller;
+        Ok(match c.kind {
+            ControllerKind::Pd => Law::Pd(Pd::new(c.pd)),
+            ControllerKind::Fmpc => Law::Fmpc(Box::new(Fmpc::new(&c.fmpc, &cfg.model, &cfg.vehicle.limits, 1.0 / c.rate_hz)?)),
+        })
+    }
+
+    /// Reference points this law needs per tick.
+    pub fn window_len(&self) -> usize {
+        match self {
+            Law::Fmpc(f) => f.window_len(),
+            Law::Pd(_) => 1,
+        }
+    }
+
+    /// One tick.
+    pub fn tick(&mut self, z: &FlatState, window: &[RefSample]) -> TickOutput {
+        match self {
+            Law::Fmpc(f) => fmpc_output(&f.step(z, window)),
+            Law::Pd(pd) => {
+                let r = window.first().copied().unwrap_or_else(|| hold(z));
+                let input = pd.step(z, &r);
+                let diag = msg::ControllerDiag { status: msg::STATUS_PD, ..Default::default() };
+                TickOutput { input, mode: msg::MODE_NOMINAL, diag }
+            }
+        }
+    }
+}
+
+/// A reference that holds the current position (PD without a window).
+fn hold(z: &FlatState) -> RefSample {
+    RefSample { pos: [z.x, z.y, z.z], yaw: z.psi, ..Default::default() }
+}
+
+fn fmpc_output(s: &FmpcStep) -> TickOutput {
+    let (status, mode) = match s.outcome {
+        Outcome::Optimal { solved: 0, .. } => (msg::STATUS_CLOSED_FORM, msg::MODE_NOMINAL),
+        Outcome::Optimal { reduced_accuracy: true, .. } => (msg::STATUS_ALMOST_SOLVED, msg::MODE_NOMINAL),
+        Outcome::Optimal { .. } => (msg::STATUS_SOLVED, msg::MODE_NOMINAL),
+        Outcome::ShiftedPlan => (msg::STATUS_FAILED, msg::MODE_SHIFTED_PLAN),
+        Outcome::Hover => (msg::STATUS_FAILED, msg::MODE_HOVER),
+    };
+    let diag = msg::ControllerDiag {
+        header: SeqStamp::default(),
+        tick: 0,
+        status,
+        iterations: s.iterations,
+        active_bounds: s.active_bounds,
+        fallback_count: s.fallback_count,
+        cost: s.cost,
+        predicted_pos_m: [s.z_op.x, s.z_op.y, s.z_op.z],
+    };
+    TickOutput { input: s.input, mode, diag }
+}
+
+/// The controller service, endpoints created.
+pub struct ControllerService<B: Bus> {
+    law: Law,
+    rate_hz: f64,
+    clock_sub: B::Sub<msg::Clock>,
+    flat_sub: B::Sub<msg::FlatState>,
+    ref_sub: B::Sub<msg::ReferenceWindow>,
+    cmd_pub: B::Pub<msg::Command>,
+    diag_pub: B::Pub<msg::ControllerDiag>,
+    timing_pub: B::Pub<msg::Timing>,
+    opts: ServiceOptions,
+}
+
+impl<B: Bus> ControllerService<B> {
+    /// Creates the law and the endpoints.
+    pub fn new(bus: &B, cfg: &RunConfig, opts: ServiceOptions) -> Result<Self, ServiceError> {
+        let law = Law::from_config(cfg).map_err(|e| ServiceError::Config { service: "controller", what: e.to_string() })?;
+        Ok(Self {
+            law,
+            rate_hz: cfg.controller.rate_hz,
+            clock_sub: bus.subscriber(topics::CLOCK)?,
+            flat_sub: bus.subscriber(topics::FLAT_STATE)?,
+            ref_sub: bus.subscriber(topics::REFERENCE_SHAPED)?,
+            cmd_pub: bus.publisher(topics::COMMAND)?,
+            diag_pub: bus.publisher(topics::CONTROLLER_DIAG)?,
+            timing_pub: bus.publisher(topics::TIMING)?,
+            opts,
+        })
+    }
+
+    /// Reference points the law needs.
+    pub fn window_len(&self) -> usize {
+        self.law.window_len()
+    }
+
+    /// Answers every running tick until the END clock. Returns ticks answered.
+    pub fn run(mut self) -> Result<u64, ServiceError> {
+        loop {
+            let Some(c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
+                return Err(self.timeout("clock", "plant"));
+            };
+            if c.phase == msg::PHASE_END {
+                return Ok(self.cmd_pub.published());
+            }
+            self.tick(c.tick, c.header.stamp_ns)?;
+        }
+    }
+
+    fn tick(&mut self, tick: u64, stamp: u64) -> Result<(), ServiceError> {
+        let t = self.opts.timeout;
+        let Some((flat, _)) = recv_matching(&mut self.flat_sub, t, |f| f.header.stamp_ns >= stamp)? else {
+            return Err(self.timeout(&format!("flat state at {stamp} ns"), "estimator"));
+        };
+        let Some((window, _)) = recv_matching(&mut self.ref_sub, t, |w| w.tick >= tick)? else {
+            return Err(self.timeout(&format!("reference window of tick {tick}"), "shaper"));
+        };
+        let started = Instant::now();
+        let out = self.law.tick(&flat_from_msg(&flat), &window_samples(&window));
+        let solve_time_ns = started.elapsed().as_nanos() as u64;
+        debug_assert_eq!(flatflow_service::tick_ns(tick, self.rate_hz), stamp);
+        self.cmd_pub.publish(input_to_msg(&out.input, tick, stamp, out.mode))?;
+        let diag = msg::ControllerDiag { header: SeqStamp::at(stamp), tick, ..out.diag };
+        self.diag_pub.publish(diag)?;
+        let timing = msg::Timing { header: SeqStamp::at(stamp), tick, solve_time_ns, latency_ns: 0 };
+        self.timing_pub.publish(timing)?;
+        Ok(())
+    }
+
+    fn timeout(&self, what: &str, peer: &'static str) -> ServiceError {
+        ServiceError::Timeout { service: "controller", what: what.to_string(), peer, waited: self.opts.timeout }
+    }
+}

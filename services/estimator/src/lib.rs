@@ -1,1 +1,101 @@
-//! placeholder
+//! Estimator service: measurements in, flat states out (one per measurement, same stamp).
+#![deny(missing_docs)]
+
+use flatflow_bus::{Bus, Publisher, Subscriber};
+use flatflow_core::config::RunConfig;
+use flatflow_core::dynamics::Measured;
+use flatflow_core::estimator::{Estimator, EstimatorTuning};
+use flatflow_msgs::{self as msg, topics, Message};
+use flatflow_service::{flat_to_msg, ServiceError, ServiceOptions};
+use std::time::Duration;
+
+/// What the estimator did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EstimatorStats {
+    /// Measurements processed.
+    pub processed: u64,
+    /// Measurements out of order (older than the last), dropped.
+    pub out_of_order: u64,
+    /// Measurements with a NaN or infinite value, dropped (the filter keeps predicting).
+    pub non_finite: u64,
+}
+
+/// The estimator service, endpoints created.
+pub struct EstimatorService<B: Bus> {
+    est: Estimator,
+    meas_sub: B::Sub<msg::Measurement>,
+    clock_sub: B::Sub<msg::Clock>,
+    flat_pub: B::Pub<msg::FlatState>,
+    opts: ServiceOptions,
+    last_stamp: Option<u64>,
+    stats: EstimatorStats,
+}
+
+impl<B: Bus> EstimatorService<B> {
+    /// Creates the endpoints; the filter assumes the vehicle file's noise levels.
+    pub fn new(bus: &B, cfg: &RunConfig, opts: ServiceOptions) -> Result<Self, ServiceError> {
+        Ok(Self {
+            est: Estimator::new(EstimatorTuning::for_noise(cfg.vehicle.noise)),
+            meas_sub: bus.subscriber(topics::MEASUREMENT)?,
+            clock_sub: bus.subscriber(topics::CLOCK)?,
+            flat_pub: bus.publisher(topics::FLAT_STATE)?,
+            opts,
+            last_stamp: None,
+            stats: EstimatorStats::default(),
+        })
+    }
+
+    /// Runs until the plant's END clock and the final measurement it announces.
+    pub fn run(mut self) -> Result<EstimatorStats, ServiceError> {
+        let mut end_stamp = None;
+        let mut silent = Duration::ZERO;
+        let poll = Duration::from_millis(20);
+        loop {
+            while let Some(c) = self.clock_sub.try_recv()? {
+                if c.phase == msg::PHASE_END {
+                    end_stamp = Some(c.header.stamp_ns);
+                }
+            }
+            if let (Some(end), Some(last)) = (end_stamp, self.last_stamp) {
+                if last >= end {
+                    return Ok(self.stats);
+                }
+            }
+            match self.meas_sub.recv_timeout(poll)? {
+                Some(m) => {
+                    silent = Duration::ZERO;
+                    self.process(&m)?;
+                }
+                None => {
+                    silent += poll;
+                    if silent >= self.opts.timeout {
+                        return Err(ServiceError::Timeout { service: "estimator", what: "measurement".into(), peer: "plant", waited: silent });
+                    }
+                }
+            }
+        }
+    }
+
+    fn process(&mut self, m: &msg::Measurement) -> Result<(), ServiceError> {
+        let stamp = m.header.stamp_ns;
+        if m.floats().iter().any(|v| !v.is_finite()) {
+            self.stats.non_finite += 1;
+            tracing::warn!(seq = m.header.seq, "measurement with a non-finite value dropped");
+            return Ok(());
+        }
+        let dt = match self.last_stamp {
+            Some(last) if stamp <= last => {
+                self.stats.out_of_order += 1;
+                return Ok(());
+            }
+            Some(last) => (stamp - last) as f64 * 1e-9,
+            None => 0.0,
+        };
+        self.last_stamp = Some(stamp);
+        let meas = Measured { pos: m.pos_m, vel: m.vel_mps, att: m.att_rad };
+        self.est.update(&meas, dt);
+        self.flat_pub.publish(flat_to_msg(&self.est.flat(), stamp, m.header.seq))?;
+        self.stats.processed += 1;
+        Ok(())
+    }
+}

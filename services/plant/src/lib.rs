@@ -1,1 +1,131 @@
-//! placeholder
+//! Plant service: the simulated vehicle and the clock of the run.
+//!
+//! Lock-step protocol: at each control tick the plant publishes the measurement and true
+//! state of that instant, then the tick's `Clock`, then waits for the `Command` of that tick;
+//! it integrates until the next tick, publishing measurements at the measurement rate. After
+//! the last tick it publishes a final measurement and a `Clock` with phase END.
+#![deny(missing_docs)]
+
+use flatflow_bus::{recv_matching, Bus, Publisher};
+use flatflow_core::config::RunConfig;
+use flatflow_core::dynamics::{Measured, Truth, Vehicle};
+use flatflow_core::flatness::Input;
+use flatflow_msgs::{self as msg, topics, SeqStamp};
+use flatflow_service::{input_from_msg, ServiceError, ServiceOptions};
+
+/// What the plant did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PlantStats {
+    /// Control ticks run.
+    pub ticks: u64,
+    /// Measurements published.
+    pub measurements: u64,
+    /// Commands for an older tick that were skipped.
+    pub stale_commands: u64,
+}
+
+/// The plant, with its bus endpoints created (ready for the run).
+pub struct Plant<B: Bus> {
+    vehicle: Vehicle,
+    meas_pub: B::Pub<msg::Measurement>,
+    truth_pub: B::Pub<msg::TrueState>,
+    clock_pub: B::Pub<msg::Clock>,
+    cmd_sub: B::Sub<msg::Command>,
+    n_ticks: u64,
+    meas_per_tick: u64,
+    steps_per_meas: u64,
+    meas_ns: u64,
+    opts: ServiceOptions,
+    stats: PlantStats,
+}
+
+/// Number of control ticks of a run: the trajectory plus the settle time.
+pub fn run_ticks(cfg: &RunConfig, trajectory_s: f64) -> u64 {
+    ((trajectory_s + cfg.settle_s) * cfg.controller.rate_hz).ceil() as u64
+}
+
+impl<B: Bus> Plant<B> {
+    /// Creates the vehicle hovering at `start` (position, yaw) and the bus endpoints.
+    pub fn new(bus: &B, cfg: &RunConfig, start: ([f64; 3], f64), n_ticks: u64, opts: ServiceOptions) -> Result<Self, ServiceError> {
+        let v = &cfg.vehicle;
+        let meas_per_tick = (v.measurement_hz / cfg.controller.rate_hz).round() as u64;
+        Ok(Self {
+            vehicle: Vehicle::new(v, start.0, start.1, cfg.seed),
+            meas_pub: bus.publisher(topics::MEASUREMENT)?,
+            truth_pub: bus.publisher(topics::TRUE_STATE)?,
+            clock_pub: bus.publisher(topics::CLOCK)?,
+            cmd_sub: bus.subscriber(topics::COMMAND)?,
+            n_ticks,
+            meas_per_tick,
+            steps_per_meas: (v.physics_hz / v.measurement_hz).round() as u64,
+            meas_ns: (1e9 / v.measurement_hz).round() as u64,
+            opts,
+            stats: PlantStats::default(),
+        })
+    }
+
+    /// Runs the whole flight in lock-step.
+    pub fn run(mut self) -> Result<PlantStats, ServiceError> {
+        let mut index = 0u64; // measurement index; stamp = index * meas_ns
+        for tick in 0..self.n_ticks {
+            let mut u = Input::default();
+            for j in 0..self.meas_per_tick {
+                self.publish_sample(index)?;
+                if j == 0 {
+                    u = self.command_for(tick, index * self.meas_ns)?;
+                }
+                for _ in 0..self.steps_per_meas {
+                    self.vehicle.step(&u);
+                }
+                index += 1;
+            }
+            self.stats.ticks += 1;
+        }
+        self.publish_sample(index)?;
+        let end = msg::Clock { header: SeqStamp::at(index * self.meas_ns), tick: self.n_ticks, phase: msg::PHASE_END };
+        self.clock_pub.publish(end)?;
+        Ok(self.stats)
+    }
+
+    fn publish_sample(&mut self, index: u64) -> Result<(), ServiceError> {
+        let stamp = index * self.meas_ns;
+        let m = self.vehicle.measure();
+        self.meas_pub.publish(measurement_msg(&m, stamp))?;
+        self.truth_pub.publish(truth_msg(&self.vehicle.truth(), stamp))?;
+        self.stats.measurements += 1;
+        Ok(())
+    }
+
+    /// Publishes the tick's clock and waits for its command.
+    fn command_for(&mut self, tick: u64, stamp: u64) -> Result<Input, ServiceError> {
+        let clock = msg::Clock { header: SeqStamp::at(stamp), tick, phase: msg::PHASE_RUNNING };
+        self.clock_pub.publish(clock)?;
+        let got = recv_matching(&mut self.cmd_sub, self.opts.timeout, |c| c.tick >= tick)?;
+        let Some((cmd, skipped)) = got else {
+            return Err(ServiceError::Timeout {
+                service: "plant",
+                what: format!("command for tick {tick}"),
+                peer: "controller",
+                waited: self.opts.timeout,
+            });
+        };
+        self.stats.stale_commands += skipped;
+        Ok(input_from_msg(&cmd))
+    }
+}
+
+fn measurement_msg(m: &Measured, stamp: u64) -> msg::Measurement {
+    msg::Measurement { header: SeqStamp::at(stamp), pos_m: m.pos, vel_mps: m.vel, att_rad: m.att }
+}
+
+fn truth_msg(t: &Truth, stamp: u64) -> msg::TrueState {
+    msg::TrueState {
+        header: SeqStamp::at(stamp),
+        pos_m: t.state.pos,
+        vel_mps: t.state.vel,
+        acc_mps2: t.acc,
+        att_rad: t.state.att,
+        wind_mps: t.wind,
+        cmd_applied: t.cmd_applied,
+    }
+}

@@ -1,0 +1,145 @@
+//! What every flatflow service shares: conversions between bus messages and the maths types,
+//! the lock-step timeout, the common error type and the end-of-run rule.
+#![deny(missing_docs)]
+
+use flatflow_bus::BusError;
+use flatflow_core::flatness::{FlatState, Input};
+use flatflow_core::trajectory::RefSample;
+use flatflow_msgs as msg;
+use std::time::Duration;
+
+/// Settings every service takes besides the run configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ServiceOptions {
+    /// How long a lock-step wait may last before the run ends with an error naming the peer.
+    pub timeout: Duration,
+}
+
+impl Default for ServiceOptions {
+    fn default() -> Self {
+        Self { timeout: Duration::from_secs(10) }
+    }
+}
+
+/// Errors of a service.
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    /// The bus failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// A lock-step wait timed out.
+    #[error("{service}: no {what} within {waited:?} (is the {peer} running?)")]
+    Timeout {
+        /// This service.
+        service: &'static str,
+        /// What it waited for.
+        what: String,
+        /// The silent service.
+        peer: &'static str,
+        /// How long it waited.
+        waited: Duration,
+    },
+    /// The configuration cannot be used.
+    #[error("{service}: {what}")]
+    Config {
+        /// This service.
+        service: &'static str,
+        /// What is wrong.
+        what: String,
+    },
+}
+
+/// Simulated time of tick `k` at `rate_hz`, ns.
+pub fn tick_ns(k: u64, rate_hz: f64) -> u64 {
+    (k as f64 * 1e9 / rate_hz).round() as u64
+}
+
+/// Flat state message -> maths type.
+pub fn flat_from_msg(m: &msg::FlatState) -> FlatState {
+    FlatState {
+        x: m.pos_m[0],
+        xd: m.vel_mps[0],
+        xdd: m.acc_mps2[0],
+        y: m.pos_m[1],
+        yd: m.vel_mps[1],
+        ydd: m.acc_mps2[1],
+        z: m.pos_m[2],
+        zd: m.vel_mps[2],
+        psi: m.yaw_rad,
+    }
+}
+
+/// Maths flat state -> message (seq is filled in on publish).
+pub fn flat_to_msg(z: &FlatState, stamp_ns: u64, meas_seq: u64) -> msg::FlatState {
+    msg::FlatState {
+        header: msg::SeqStamp::at(stamp_ns),
+        pos_m: [z.x, z.y, z.z],
+        vel_mps: [z.xd, z.yd, z.zd],
+        acc_mps2: [z.xdd, z.ydd, 0.0],
+        yaw_rad: z.psi,
+        meas_seq,
+    }
+}
+
+/// Reference sample -> message point.
+pub fn ref_to_msg(r: &RefSample) -> msg::RefPoint {
+    msg::RefPoint {
+        pos_m: r.pos,
+        vel_mps: r.vel,
+        acc_mps2: r.acc,
+        jerk_mps3: r.jerk,
+        yaw_rad: r.yaw,
+        yaw_rate_radps: r.yaw_rate,
+    }
+}
+
+/// Message point -> reference sample.
+pub fn ref_from_msg(p: &msg::RefPoint) -> RefSample {
+    RefSample {
+        pos: p.pos_m,
+        vel: p.vel_mps,
+        acc: p.acc_mps2,
+        jerk: p.jerk_mps3,
+        yaw: p.yaw_rad,
+        yaw_rate: p.yaw_rate_radps,
+    }
+}
+
+/// The valid points of a window as reference samples.
+pub fn window_samples(w: &msg::ReferenceWindow) -> Vec<RefSample> {
+    w.valid().iter().map(ref_from_msg).collect()
+}
+
+/// Command message -> input.
+pub fn input_from_msg(c: &msg::Command) -> Input {
+    Input { zd_cmd: c.zd_cmd_mps, phi_cmd: c.phi_cmd_rad, theta_cmd: c.theta_cmd_rad, psid_cmd: c.psid_cmd_radps }
+}
+
+/// Input -> command message for `tick`.
+pub fn input_to_msg(u: &Input, tick: u64, stamp_ns: u64, mode: u8) -> msg::Command {
+    msg::Command {
+        header: msg::SeqStamp::at(stamp_ns),
+        tick,
+        zd_cmd_mps: u.zd_cmd,
+        phi_cmd_rad: u.phi_cmd,
+        theta_cmd_rad: u.theta_cmd,
+        psid_cmd_radps: u.psid_cmd,
+        mode,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conversions_round_trip() {
+        let z = FlatState { x: 1.0, xd: 2.0, xdd: 3.0, y: 4.0, yd: 5.0, ydd: 6.0, z: 7.0, zd: 8.0, psi: 9.0 };
+        assert_eq!(flat_from_msg(&flat_to_msg(&z, 5, 6)), z);
+        let r = RefSample { pos: [1.0; 3], vel: [2.0; 3], acc: [3.0; 3], jerk: [4.0; 3], yaw: 5.0, yaw_rate: 6.0 };
+        assert_eq!(ref_from_msg(&ref_to_msg(&r)), r);
+        let u = Input { zd_cmd: 1.0, phi_cmd: 2.0, theta_cmd: 3.0, psid_cmd: 4.0 };
+        assert_eq!(input_from_msg(&input_to_msg(&u, 1, 2, 0)), u);
+        assert_eq!(tick_ns(3, 10.0), 300_000_000);
+    }
+}
