@@ -1,0 +1,80 @@
+//! Command-line interface: one file per subcommand.
+
+mod analyze;
+mod experiment;
+mod identify;
+mod run;
+mod trajectory;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+
+/// Flatness-based MPC for a simulated quadcopter, as a pipeline of services recorded to MCAP.
+#[derive(Debug, Parser)]
+#[command(name = "flatflow", version, about, long_about = None)]
+pub struct Cli {
+    /// More log output (-v info, -vv debug); RUST_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Fly one trajectory with one controller; writes a bag and prints the RMS error.
+    Run(run::RunArgs),
+    /// The comparison grid: methods x test trajectories x trials, then the report.
+    Experiment(experiment::ExperimentArgs),
+    /// RMS error (eq. 32) and plots from recorded bags.
+    Analyze(analyze::AnalyzeArgs),
+    /// Step-response identification of the controller model's time constants.
+    Identify(identify::IdentifyArgs),
+    /// Trajectory tools.
+    #[command(subcommand)]
+    Trajectory(trajectory::TrajectoryCommand),
+}
+
+/// Dispatches a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Run(a) => run::main(a),
+        Command::Experiment(a) => experiment::main(a),
+        Command::Analyze(a) => analyze::main(a),
+        Command::Identify(a) => identify::main(a),
+        Command::Trajectory(c) => trajectory::main(c),
+    }
+}
+
+/// Logs to stderr; warnings by default.
+pub fn init_tracing(verbose: u8) {
+    let level = match verbose {
+        0 => "warn",
+        1 => "info",
+        _ => "debug",
+    };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_documented_examples() {
+        let ok = [
+            "flatflow run --controller fmpc --constrained --trajectory 3 --seed 1 --bag bags/t3.mcap",
+            "flatflow run --json",
+            "flatflow experiment --trials 1",
+            "flatflow analyze bags/a.mcap bags/b.mcap --sample-hz 7",
+            "flatflow identify",
+            "flatflow trajectory check 3",
+        ];
+        for line in ok {
+            Cli::try_parse_from(line.split_whitespace()).unwrap_or_else(|e| panic!("{line}: {e}"));
+        }
+        assert!(Cli::try_parse_from(["flatflow", "run", "--controller", "lqr"]).is_err());
+        assert!(Cli::try_parse_from(["flatflow", "analyze"]).is_err(), "analyze needs a bag");
+    }
+}

@@ -1,0 +1,170 @@
+//! `flatflow run`.
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use flatflow::pipeline::{run_inproc, RunSummary};
+use flatflow::setup::{build, RunChoice};
+use flatflow_analysis::{analyze_bag, AnalyzeOptions};
+use flatflow_core::config::{ControllerKind, ShaperKind};
+use flatflow_core::trajectory::TrajectoryOptions;
+use flatflow_service::ServiceOptions;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Controller choice on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ControllerArg {
+    /// PD with feedback linearization (the paper's baseline).
+    Pd,
+    /// Flatness-based MPC with feedforward linearization.
+    Fmpc,
+}
+
+impl From<ControllerArg> for ControllerKind {
+    fn from(c: ControllerArg) -> Self {
+        match c {
+            ControllerArg::Pd => ControllerKind::Pd,
+            ControllerArg::Fmpc => ControllerKind::Fmpc,
+        }
+    }
+}
+
+/// Shaper choice on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ShaperArg {
+    /// Pass the reference through unchanged.
+    None,
+}
+
+/// Options shared by `run` and `experiment`: where configs come from, how the flight is set.
+#[derive(Debug, Clone, Args)]
+pub struct FlightArgs {
+    /// Config directory (vehicles/, trajectories/, model.toml, controller.toml).
+    #[arg(long, value_name = "DIR")]
+    pub config_dir: Option<PathBuf>,
+    /// Vehicle file [default: CONFIG/vehicles/ardrone.toml].
+    #[arg(long, value_name = "FILE")]
+    pub vehicle: Option<PathBuf>,
+    /// Controller model file (written by `flatflow identify`) [default: CONFIG/model.toml].
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// FMPC horizon in control periods [default: from controller.toml, 20].
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Control rate, Hz [default: from controller.toml, 10].
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Seconds of hover after the trajectory ends.
+    #[arg(long, default_value_t = 2.0)]
+    pub settle: f64,
+    /// Steady wind "x,y,z" in m/s.
+    #[arg(long, value_parser = parse_vec3)]
+    pub wind: Option<[f64; 3]>,
+    /// Gust standard deviation, m/s.
+    #[arg(long)]
+    pub gusts: Option<f64>,
+    /// Seconds a service waits for its lock-step input before the run fails.
+    #[arg(long, default_value_t = 10.0)]
+    pub timeout: f64,
+}
+
+impl FlightArgs {
+    /// A run choice with these settings.
+    pub fn choice(&self) -> RunChoice {
+        let mut c = RunChoice { settle_s: self.settle, horizon: self.horizon, rate_hz: self.rate, wind: self.wind, gusts: self.gusts, ..Default::default() };
+        if let Some(d) = &self.config_dir {
+            c.config_dir = d.clone();
+        }
+        c.vehicle = self.vehicle.clone();
+        c.model = self.model.clone();
+        c
+    }
+
+    /// Service options.
+    pub fn service_options(&self) -> ServiceOptions {
+        ServiceOptions { timeout: Duration::from_secs_f64(self.timeout.clamp(0.1, 3600.0)) }
+    }
+}
+
+fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("{e} in {s:?}"))?;
+    v.try_into().map_err(|_| format!("expected three comma-separated numbers, got {s:?}"))
+}
+
+/// `flatflow run`: one flight.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Controller.
+    #[arg(long, value_enum, default_value_t = ControllerArg::Fmpc)]
+    pub controller: ControllerArg,
+    /// Input limits in the FMPC (beyond the paper).
+    #[arg(long)]
+    pub constrained: bool,
+    /// Test trajectory number (1, 2, 3), a name in CONFIG/trajectories (train-1) or a file.
+    #[arg(long, default_value = "1")]
+    pub trajectory: String,
+    /// Loops of a closed trajectory [default: the file's].
+    #[arg(long)]
+    pub loops: Option<u32>,
+    /// Fly the trajectory in reverse.
+    #[arg(long)]
+    pub reverse: bool,
+    /// Multiply segment times (> 1 is slower).
+    #[arg(long, default_value_t = 1.0)]
+    pub time_scale: f64,
+    /// Reference shaper.
+    #[arg(long, value_enum, default_value_t = ShaperArg::None)]
+    pub shaper: ShaperArg,
+    /// Noise and gust seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output bag [default: bags/<trajectory>-<method>-s<seed>.mcap].
+    #[arg(long, value_name = "FILE")]
+    pub bag: Option<PathBuf>,
+    /// Print a JSON summary instead of text.
+    #[arg(long)]
+    pub json: bool,
+    #[command(flatten)]
+    pub flight: FlightArgs,
+}
+
+/// Runs one flight and prints its summary.
+pub fn main(a: RunArgs) -> Result<()> {
+    let mut choice = a.flight.choice();
+    choice.controller = Some(a.controller.into());
+    choice.constrained = Some(a.constrained);
+    choice.trajectory = a.trajectory.clone();
+    choice.options = TrajectoryOptions { loops: a.loops, reverse: a.reverse, time_scale: a.time_scale };
+    choice.shaper = match a.shaper {
+        ShaperArg::None => ShaperKind::None,
+    };
+    choice.seed = a.seed;
+    let cfg = build(&choice)?;
+    let bag = a.bag.clone().unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
+    let summary = run_inproc(&cfg, &bag, a.flight.service_options())?;
+    let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
+    print_summary(&summary, &analysis.metrics, a.json)
+}
+
+/// bags/<trajectory>-<label>-s<seed>.mcap with a file-name-safe label.
+pub fn default_bag(trajectory: &str, label: &str, seed: u64) -> PathBuf {
+    let safe: String = label.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' }).collect();
+    PathBuf::from("bags").join(format!("{trajectory}-{safe}-s{seed}.mcap"))
+}
+
+fn print_summary(s: &RunSummary, m: &flatflow_analysis::RunMetrics, json: bool) -> Result<()> {
+    if json {
+        let v = serde_json::json!({
+            "bag": s.bag, "ticks": s.ticks, "sim_s": s.sim_s, "wall_s": s.wall_s,
+            "realtime_factor": s.sim_s / s.wall_s.max(1e-9), "metrics": m,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("bag        {}", s.bag.display());
+        println!("flight     {:.1} s simulated in {:.2} s ({:.0}x real time), {} ticks", s.sim_s, s.wall_s, s.sim_s / s.wall_s.max(1e-9), s.ticks);
+        println!("method     {} on {} (seed {})", m.label, m.trajectory, m.seed);
+        println!("RMS error  {:.4} m at 7 Hz, {:.4} m over all samples, max {:.4} m", m.rms_7hz, m.rms_all, m.max_error);
+        println!("fallbacks  {}", m.fallbacks);
+    }
+    Ok(())
+}

@@ -1,0 +1,6 @@
+//! flatflow: the pieces behind the `flatflow` command — building run configurations from the
+//! committed config files, the in-process pipeline, and the experiment grid.
+#![deny(missing_docs)]
+
+pub mod pipeline;
+pub mod setup;

@@ -1,0 +1,139 @@
+//! Building a [`RunConfig`] from the committed config files plus command-line choices.
+
+use anyhow::{bail, Context, Result};
+use flatflow_core::config::{ControllerConfig, ControllerKind, RunConfig, ShaperKind};
+use flatflow_core::params::{load_toml, ModelParams, VehicleParams};
+use flatflow_core::trajectory::{TrajectoryOptions, TrajectorySpec};
+use std::path::{Path, PathBuf};
+
+/// The config directory: `./config` when present, else the one of this source tree.
+pub fn default_config_dir() -> PathBuf {
+    let local = PathBuf::from("config");
+    if local.join("controller.toml").exists() {
+        local
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("config")
+    }
+}
+
+/// What a user chooses for one run; everything else comes from the config files.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunChoice {
+    /// Config directory.
+    pub config_dir: PathBuf,
+    /// Vehicle file (default: config/vehicles/ardrone.toml).
+    pub vehicle: Option<PathBuf>,
+    /// Model file (default: config/model.toml).
+    pub model: Option<PathBuf>,
+    /// Controller kind (default: the controller file's).
+    pub controller: Option<ControllerKind>,
+    /// Input limits in the FMPC.
+    pub constrained: Option<bool>,
+    /// Horizon override.
+    pub horizon: Option<usize>,
+    /// Control-rate override, Hz.
+    pub rate_hz: Option<f64>,
+    /// Trajectory: a test-trajectory number ("1"), a name ("train-2") or a file.
+    pub trajectory: String,
+    /// Loops, reverse, time scale.
+    pub options: TrajectoryOptions,
+    /// Shaper.
+    pub shaper: ShaperKind,
+    /// Seed.
+    pub seed: u64,
+    /// Settle time after the trajectory, s.
+    pub settle_s: f64,
+    /// Report label (default derived from the controller).
+    pub label: Option<String>,
+    /// Steady wind override, m/s.
+    pub wind: Option<[f64; 3]>,
+    /// Gust standard deviation override, m/s.
+    pub gusts: Option<f64>,
+}
+
+impl Default for RunChoice {
+    fn default() -> Self {
+        Self {
+            config_dir: default_config_dir(),
+            vehicle: None,
+            model: None,
+            controller: None,
+            constrained: None,
+            horizon: None,
+            rate_hz: None,
+            trajectory: "1".into(),
+            options: TrajectoryOptions::default(),
+            shaper: ShaperKind::None,
+            seed: 1,
+            settle_s: 2.0,
+            label: None,
+            wind: None,
+            gusts: None,
+        }
+    }
+}
+
+/// Resolves a trajectory argument to a file.
+pub fn trajectory_path(config_dir: &Path, arg: &str) -> PathBuf {
+    let dir = config_dir.join("trajectories");
+    if arg.parse::<u32>().is_ok() {
+        dir.join(format!("test-{arg}.toml"))
+    } else if !arg.ends_with(".toml") && !arg.contains('/') {
+        dir.join(format!("{arg}.toml"))
+    } else {
+        PathBuf::from(arg)
+    }
+}
+
+/// Label of a method in reports.
+pub fn method_label(kind: ControllerKind, constrained: bool, shaper: ShaperKind) -> String {
+    let base = match (kind, constrained) {
+        (ControllerKind::Pd, _) => "PD".to_string(),
+        (ControllerKind::Fmpc, false) => "FMPC".to_string(),
+        (ControllerKind::Fmpc, true) => "FMPC-c".to_string(),
+    };
+    match shaper {
+        ShaperKind::None => base,
+        ShaperKind::Dnn => format!("{base}+DNN"),
+        ShaperKind::Densenet => format!("{base}+DenseNet"),
+    }
+}
+
+/// Builds and validates the run configuration.
+pub fn build(choice: &RunChoice) -> Result<RunConfig> {
+    let dir = &choice.config_dir;
+    let vehicle_path = choice.vehicle.clone().unwrap_or_else(|| dir.join("vehicles/ardrone.toml"));
+    let mut vehicle = VehicleParams::load(&vehicle_path).context("vehicle file")?;
+    if let Some(w) = choice.wind {
+        vehicle.wind.steady_mps = w;
+    }
+    if let Some(g) = choice.gusts {
+        vehicle.wind.gust_std_mps = g;
+    }
+    let model_path = choice.model.clone().unwrap_or_else(|| dir.join("model.toml"));
+    let model: ModelParams = load_toml(&model_path).context("model file")?;
+    let mut controller: ControllerConfig = load_toml(&dir.join("controller.toml")).context("controller file")?;
+    controller.kind = choice.controller.unwrap_or(controller.kind);
+    controller.fmpc.constrained = choice.constrained.unwrap_or(controller.fmpc.constrained);
+    controller.fmpc.horizon = choice.horizon.unwrap_or(controller.fmpc.horizon);
+    controller.rate_hz = choice.rate_hz.unwrap_or(controller.rate_hz);
+    let traj_path = trajectory_path(dir, &choice.trajectory);
+    let trajectory = TrajectorySpec::load(&traj_path).with_context(|| format!("trajectory {}", traj_path.display()))?;
+    if choice.options.loops.is_some() && !trajectory.closed {
+        bail!("--loops needs a closed trajectory; {} is open", trajectory.name);
+    }
+    let label = choice.label.clone().unwrap_or_else(|| method_label(controller.kind, controller.fmpc.constrained, choice.shaper));
+    let cfg = RunConfig {
+        label,
+        seed: choice.seed,
+        settle_s: choice.settle_s,
+        vehicle,
+        model,
+        controller,
+        shaper: choice.shaper,
+        trajectory,
+        trajectory_options: choice.options,
+    };
+    cfg.validate().context("run configuration")?;
+    Ok(cfg)
+}
