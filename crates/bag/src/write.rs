@@ -1,0 +1,317 @@
+//! Writing bags: [`BagWriter`].
+
+use crate::{BagError, MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING};
+use flatflow_msgs::{encode_into, viz::RosMessage, Message, Topic};
+use mcap::records::{MessageHeader, Metadata};
+use mcap::McapError;
+use std::collections::{BTreeMap, HashMap};
+use std::fs::{self, File};
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// How a [`BagWriter`] chunks and flushes.
+///
+/// A flush ends the current chunk and hands everything written so far to the OS, so a
+/// recorder killed right after it loses nothing. With the defaults, a pipeline run (about 370
+/// messages and 300 kB per simulated second) flushes every 3 simulated seconds or so.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagWriterOptions {
+    /// Target uncompressed size of a chunk: a chunk ends once it is larger, so it holds at most
+    /// this plus one message. Default 1 MiB.
+    pub chunk_size_bytes: u64,
+    /// Flush after this many messages. Default 1000.
+    pub flush_every_messages: u64,
+    /// Flush after this many payload bytes. Default 1 MiB.
+    pub flush_every_bytes: u64,
+    /// Compress chunks with zstd (in the calling thread). Default true.
+    pub compress: bool,
+}
+
+impl Default for BagWriterOptions {
+    fn default() -> Self {
+        Self {
+            chunk_size_bytes: 1 << 20,
+            flush_every_messages: 1000,
+            flush_every_bytes: 1 << 20,
+            compress: true,
+        }
+    }
+}
+
+impl BagWriterOptions {
+    /// Checks that every size and count is positive.
+    pub fn validate(&self) -> Result<(), BagError> {
+        let fields = [
+            ("chunk_size_bytes", self.chunk_size_bytes),
+            ("flush_every_messages", self.flush_every_messages),
+            ("flush_every_bytes", self.flush_every_bytes),
+        ];
+        match fields.into_iter().find(|&(_, value)| value == 0) {
+            Some((name, value)) => Err(BagError::BadOption { name, value }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// What a finished bag holds.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct BagStats {
+    /// Messages written, per topic.
+    pub topics: BTreeMap<String, u64>,
+    /// Chunks written.
+    pub chunks: usize,
+}
+
+impl BagStats {
+    /// Messages written, over all topics.
+    pub fn total(&self) -> u64 {
+        self.topics.values().sum()
+    }
+}
+
+/// A channel of the bag: one topic with one type.
+#[derive(Debug)]
+struct Channel {
+    topic: String,
+    id: u16,
+    type_name: String,
+    next_sequence: u32,
+    count: u64,
+}
+
+/// Writes an MCAP bag. Channels and schemas are registered when a topic is first written.
+///
+/// Dropping a writer finishes the file too, but ignores errors: call [`BagWriter::finish`].
+pub struct BagWriter {
+    path: PathBuf,
+    mcap: mcap::Writer<BufWriter<File>>,
+    channels: Vec<Channel>,
+    by_topic: HashMap<String, usize>,
+    options: BagWriterOptions,
+    unflushed_messages: u64,
+    unflushed_bytes: u64,
+    scratch: Vec<u8>,
+}
+
+impl BagWriter {
+    /// Creates a bag with the default [`BagWriterOptions`]; see [`BagWriter::create_with`].
+    pub fn create(path: &Path, metadata: &BTreeMap<String, String>) -> Result<Self, BagError> {
+        Self::create_with(path, metadata, BagWriterOptions::default())
+    }
+
+    /// Creates the bag (and its parent directories), writes `metadata` as the Metadata record
+    /// named [`METADATA_NAME`] and flushes it.
+    pub fn create_with(
+        path: &Path,
+        metadata: &BTreeMap<String, String>,
+        options: BagWriterOptions,
+    ) -> Result<Self, BagError> {
+        options.validate()?;
+        let file = create_file(path)?;
+        let write_error = |source| BagError::Write {
+            path: path.to_owned(),
+            source,
+        };
+        let mcap = mcap_options(&options)
+            .create(BufWriter::new(file))
+            .map_err(write_error)?;
+        let mut writer = Self {
+            path: path.to_owned(),
+            mcap,
+            channels: Vec::new(),
+            by_topic: HashMap::new(),
+            options,
+            unflushed_messages: 0,
+            unflushed_bytes: 0,
+            scratch: Vec::with_capacity(1 << 14),
+        };
+        let record = Metadata {
+            name: METADATA_NAME.to_owned(),
+            metadata: metadata.clone(),
+        };
+        writer.mcap.write_metadata(&record).map_err(write_error)?;
+        writer.flush()?;
+        Ok(writer)
+    }
+
+    /// The bag's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Writes one encoded message; `publish_time` is `log_time_ns` and the MCAP sequence
+    /// counts the topic's messages from 0 (wrapping at 2^32). Flushes when the options say so.
+    pub fn write(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema: &str,
+        log_time_ns: u64,
+        bytes: &[u8],
+    ) -> Result<(), BagError> {
+        let index = self.channel(topic, type_name, schema)?;
+        let channel = &mut self.channels[index];
+        let header = MessageHeader {
+            channel_id: channel.id,
+            sequence: channel.next_sequence,
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        self.mcap
+            .write_to_known_channel(&header, bytes)
+            .map_err(|source| BagError::Write {
+                path: self.path.clone(),
+                source,
+            })?;
+        channel.next_sequence = channel.next_sequence.wrapping_add(1);
+        channel.count += 1;
+        self.unflushed_messages += 1;
+        self.unflushed_bytes += bytes.len() as u64;
+        if self.unflushed_messages >= self.options.flush_every_messages
+            || self.unflushed_bytes >= self.options.flush_every_bytes
+        {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes a pipeline message, logged at its header's stamp.
+    pub fn write_msg<M: Message>(&mut self, topic: &Topic<M>, msg: &M) -> Result<(), BagError> {
+        self.write_encoded(
+            topic.name,
+            M::TYPE_NAME,
+            M::SCHEMA,
+            msg.header().stamp_ns,
+            msg,
+        )
+    }
+
+    /// Writes a ROS message (e.g. a [`flatflow_msgs::viz`] type) logged at `log_time_ns`.
+    pub fn write_ros<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        msg: &M,
+    ) -> Result<(), BagError> {
+        self.write_encoded(topic, M::TYPE_NAME, M::SCHEMA, log_time_ns, msg)
+    }
+
+    fn write_encoded<T: serde::Serialize>(
+        &mut self,
+        topic: &str,
+        type_name: &str,
+        schema: &str,
+        log_time_ns: u64,
+        msg: &T,
+    ) -> Result<(), BagError> {
+        let mut bytes = std::mem::take(&mut self.scratch);
+        let result = encode_into(msg, &mut bytes)
+            .map_err(|source| BagError::Encode {
+                topic: topic.to_owned(),
+                source,
+            })
+            .and_then(|()| self.write(topic, type_name, schema, log_time_ns, &bytes));
+        self.scratch = bytes;
+        result
+    }
+
+    /// Ends the current chunk and flushes the file to the OS: what was written so far
+    /// survives the process being killed.
+    pub fn flush(&mut self) -> Result<(), BagError> {
+        self.mcap.flush().map_err(|source| BagError::Write {
+            path: self.path.clone(),
+            source,
+        })?;
+        self.unflushed_messages = 0;
+        self.unflushed_bytes = 0;
+        Ok(())
+    }
+
+    /// Writes the summary and footer, syncs the file, and says what the bag holds.
+    pub fn finish(self) -> Result<BagStats, BagError> {
+        let Self {
+            path,
+            mut mcap,
+            channels,
+            ..
+        } = self;
+        let write_error = |source| BagError::Write {
+            path: path.clone(),
+            source,
+        };
+        let summary = mcap.finish().map_err(write_error)?;
+        let file = mcap
+            .into_inner()
+            .into_inner()
+            .map_err(|e| write_error(e.into_error().into()))?;
+        file.sync_all().map_err(|e| write_error(e.into()))?;
+        Ok(BagStats {
+            topics: channels.into_iter().map(|c| (c.topic, c.count)).collect(),
+            chunks: summary.chunk_indexes.len(),
+        })
+    }
+
+    /// The index of the topic's channel, registering it (and its schema) on first use.
+    fn channel(&mut self, topic: &str, type_name: &str, schema: &str) -> Result<usize, BagError> {
+        if let Some(&index) = self.by_topic.get(topic) {
+            let registered = &self.channels[index].type_name;
+            if registered != type_name {
+                return Err(BagError::TypeMismatch {
+                    topic: topic.to_owned(),
+                    registered: registered.clone(),
+                    given: type_name.to_owned(),
+                });
+            }
+            return Ok(index);
+        }
+        let write_error = |source: McapError| BagError::Write {
+            path: self.path.clone(),
+            source,
+        };
+        let schema_id = self
+            .mcap
+            .add_schema(type_name, SCHEMA_ENCODING, schema.as_bytes())
+            .map_err(write_error)?;
+        let id = self
+            .mcap
+            .add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())
+            .map_err(write_error)?;
+        self.channels.push(Channel {
+            topic: topic.to_owned(),
+            id,
+            type_name: type_name.to_owned(),
+            next_sequence: 0,
+            count: 0,
+        });
+        self.by_topic
+            .insert(topic.to_owned(), self.channels.len() - 1);
+        Ok(self.channels.len() - 1)
+    }
+}
+
+/// The MCAP writer options for these bag options: ROS 2 profile, zstd in the calling thread.
+fn mcap_options(options: &BagWriterOptions) -> mcap::WriteOptions {
+    let library = format!(
+        "flatflow-bag/{} ({})",
+        env!("CARGO_PKG_VERSION"),
+        mcap::LIBRARY_IDENTIFIER
+    );
+    mcap::WriteOptions::new()
+        .profile(PROFILE)
+        .library(library)
+        .compression(options.compress.then_some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .chunk_size(Some(options.chunk_size_bytes))
+}
+
+/// Creates the file and its parent directories.
+fn create_file(path: &Path) -> Result<File, BagError> {
+    let create_error = |source| BagError::Create {
+        path: path.to_owned(),
+        source,
+    };
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent).map_err(create_error)?;
+    }
+    File::create(path).map_err(create_error)
+}

@@ -1,0 +1,257 @@
+//! [`Recorder`]: pipeline messages in, a bag with the Foxglove channels out.
+
+use crate::decode::{decode_for, Decoded};
+use crate::paths::PathBuilder;
+use flatflow_bag::{BagError, BagWriter, BagWriterOptions};
+use flatflow_msgs::topics;
+use flatflow_msgs::viz::{self, RosMessage};
+use std::collections::BTreeMap;
+use std::fmt::Display;
+use std::path::Path;
+
+/// Why recording failed (a rejected message is not a failure: it is counted).
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    /// The bag could not be written.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A [`RecorderOptions`] period is zero.
+    #[error("recorder option {name} must be > 0 (is {value})")]
+    BadOption {
+        /// The field.
+        name: &'static str,
+        /// Its value.
+        value: u64,
+    },
+}
+
+/// How a [`Recorder`] writes its bag and its derived paths.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecorderOptions {
+    /// Chunking and flushing of the bag (see [`BagWriterOptions`] for the defaults).
+    pub bag: BagWriterOptions,
+    /// Spacing of the path samples on the simulated clock. Default 100 ms (10 Hz).
+    pub path_sample_period_ns: u64,
+    /// How often each path is republished, whole, on the simulated clock. Default 1 s.
+    pub path_publish_period_ns: u64,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self {
+            bag: BagWriterOptions::default(),
+            path_sample_period_ns: 100_000_000,
+            path_publish_period_ns: 1_000_000_000,
+        }
+    }
+}
+
+impl RecorderOptions {
+    /// Checks the periods and the bag options.
+    pub fn validate(&self) -> Result<(), RecorderError> {
+        self.bag.validate()?;
+        let periods = [
+            ("path_sample_period_ns", self.path_sample_period_ns),
+            ("path_publish_period_ns", self.path_publish_period_ns),
+        ];
+        match periods.into_iter().find(|&(_, value)| value == 0) {
+            Some((name, value)) => Err(RecorderError::BadOption { name, value }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Messages of one topic.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct TopicCounts {
+    /// Written to the bag.
+    pub recorded: u64,
+    /// Refused: unknown topic, or bytes that do not decode as the topic's type.
+    pub rejected: u64,
+}
+
+/// What a [`Recorder`] did, per topic (derived channels included).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecorderStats {
+    /// Counts by topic name.
+    pub topics: BTreeMap<String, TopicCounts>,
+}
+
+impl RecorderStats {
+    /// Messages recorded on `topic`.
+    pub fn recorded(&self, topic: &str) -> u64 {
+        self.topics.get(topic).map_or(0, |c| c.recorded)
+    }
+
+    /// Messages rejected on `topic`.
+    pub fn rejected(&self, topic: &str) -> u64 {
+        self.topics.get(topic).map_or(0, |c| c.rejected)
+    }
+
+    /// Messages rejected on all topics.
+    pub fn total_rejected(&self) -> u64 {
+        self.topics.values().map(|c| c.rejected).sum()
+    }
+}
+
+/// Records pipeline messages to a bag and derives the Foxglove channels from them:
+///
+/// - `/tf` (world -> base_link) from every `/plant/true_state`;
+/// - `/viz/flown_path` from the true states, `/viz/desired_path` from point 0 of each
+///   `/reference/raw` window, `/viz/shaped_path` from point 0 of each `/reference/shaped`
+///   window whose `shaped` flag is 1: decimated and republished whole at the cadence of
+///   [`RecorderOptions`], and once more by [`Recorder::finish`] if they grew since.
+///
+/// Every message is logged at its header's stamp (simulated time); derived messages at the
+/// stamp of the message they come from.
+pub struct Recorder {
+    bag: BagWriter,
+    stats: RecorderStats,
+    flown: PathBuilder,
+    desired: PathBuilder,
+    shaped: PathBuilder,
+}
+
+impl Recorder {
+    /// Creates the bag at `path` with the run's `metadata`.
+    pub fn create(
+        path: &Path,
+        metadata: &BTreeMap<String, String>,
+        options: RecorderOptions,
+    ) -> Result<Self, RecorderError> {
+        options.validate()?;
+        let paths = || {
+            PathBuilder::new(
+                options.path_sample_period_ns,
+                options.path_publish_period_ns,
+            )
+        };
+        Ok(Self {
+            bag: BagWriter::create_with(path, metadata, options.bag.clone())?,
+            stats: RecorderStats::default(),
+            flown: paths(),
+            desired: paths(),
+            shaped: paths(),
+        })
+    }
+
+    /// Records one message of `topic`. Unknown topics and bytes that do not decode as the
+    /// topic's type are not written but counted as rejected (with a warning the first time
+    /// per topic); only a failing bag is an error.
+    pub fn record(&mut self, topic: &str, bytes: &[u8]) -> Result<(), RecorderError> {
+        let Some(info) = topics::info(topic) else {
+            self.reject(topic, "unknown topic");
+            return Ok(());
+        };
+        let decoded = match decode_for(info.name, bytes) {
+            Some(Ok(decoded)) => decoded,
+            Some(Err(err)) => {
+                self.reject(topic, err);
+                return Ok(());
+            }
+            None => {
+                self.reject(topic, "no decoder for this topic");
+                return Ok(());
+            }
+        };
+        self.bag.write(
+            info.name,
+            info.type_name,
+            info.schema,
+            decoded.stamp_ns(),
+            bytes,
+        )?;
+        self.count(info.name).recorded += 1;
+        self.derive(&decoded)
+    }
+
+    /// Counts so far.
+    pub fn stats(&self) -> &RecorderStats {
+        &self.stats
+    }
+
+    /// Flushes the bag: what was recorded so far survives the process being killed.
+    pub fn flush(&mut self) -> Result<(), RecorderError> {
+        Ok(self.bag.flush()?)
+    }
+
+    /// Publishes the paths that grew since their last publication and finishes the bag.
+    pub fn finish(mut self) -> Result<RecorderStats, RecorderError> {
+        let finals = [
+            (viz::FLOWN_PATH_TOPIC, self.flown.finish()),
+            (viz::DESIRED_PATH_TOPIC, self.desired.finish()),
+            (viz::SHAPED_PATH_TOPIC, self.shaped.finish()),
+        ];
+        for (topic, path) in finals {
+            if let Some(path) = path {
+                self.write_derived(topic, path.header.stamp.as_ns(), &path)?;
+            }
+        }
+        self.bag.finish()?;
+        Ok(self.stats)
+    }
+
+    /// Writes the channels derived from `decoded`.
+    fn derive(&mut self, decoded: &Decoded) -> Result<(), RecorderError> {
+        let stamp_ns = decoded.stamp_ns();
+        let (topic, path) = match decoded {
+            Decoded::TrueState(state) => {
+                self.write_derived(viz::TF_TOPIC, stamp_ns, &viz::tf_from_true_state(state))?;
+                (
+                    viz::FLOWN_PATH_TOPIC,
+                    self.flown.push(stamp_ns, state.pos_m),
+                )
+            }
+            Decoded::RawReference(window) => match window.valid().first() {
+                Some(p) => (
+                    viz::DESIRED_PATH_TOPIC,
+                    self.desired.push(stamp_ns, p.pos_m),
+                ),
+                None => return Ok(()),
+            },
+            Decoded::ShapedReference(window) => match window.valid().first() {
+                Some(p) if window.shaped == 1 => {
+                    (viz::SHAPED_PATH_TOPIC, self.shaped.push(stamp_ns, p.pos_m))
+                }
+                _ => return Ok(()),
+            },
+            Decoded::Plain { .. } => return Ok(()),
+        };
+        match path {
+            Some(path) => self.write_derived(topic, stamp_ns, &path),
+            None => Ok(()),
+        }
+    }
+
+    fn write_derived<M: RosMessage>(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        msg: &M,
+    ) -> Result<(), RecorderError> {
+        self.bag.write_ros(topic, log_time_ns, msg)?;
+        self.count(topic).recorded += 1;
+        Ok(())
+    }
+
+    fn reject(&mut self, topic: &str, reason: impl Display) {
+        let counts = self.count(topic);
+        counts.rejected += 1;
+        if counts.rejected == 1 {
+            tracing::warn!(
+                topic,
+                %reason,
+                "message rejected, not recorded (further rejections on this topic are only counted)"
+            );
+        }
+    }
+
+    fn count(&mut self, topic: &str) -> &mut TopicCounts {
+        if !self.stats.topics.contains_key(topic) {
+            self.stats
+                .topics
+                .insert(topic.to_owned(), TopicCounts::default());
+        }
+        self.stats.topics.get_mut(topic).expect("inserted above")
+    }
+}
