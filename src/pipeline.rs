@@ -3,13 +3,12 @@
 
 use anyhow::{anyhow, Context, Result};
 use flatflow_bus::inproc::InProcBus;
-use flatflow_bus::{Bus, RawSubscriber};
+use flatflow_bus::Bus;
 use flatflow_controller::ControllerService;
 use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::{EstimatorService, EstimatorStats};
-use flatflow_logger::{Recorder, RecorderStats};
-use flatflow_msgs::topics;
+use flatflow_logger::{LoggerService, Recorder, RecorderStats};
 use flatflow_plant::{run_ticks, Plant, PlantStats};
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceError, ServiceOptions};
@@ -17,7 +16,7 @@ use flatflow_shaper::{PassThrough, ShaperService};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// What a run produced.
 #[derive(Debug, Clone)]
@@ -55,10 +54,9 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let start = traj.sample(0.0);
     let bus = InProcBus::new();
     // Every endpoint exists before any thread starts: nobody misses the first message.
-    let names: Vec<&'static str> = topics::ALL.iter().map(|t| t.name).collect();
-    let raw = bus.raw_subscriber(&names)?;
     let recorder = Recorder::create(bag, &bag_metadata(cfg, bus.backend()), Default::default())
         .with_context(|| format!("creating bag {}", bag.display()))?;
+    let logger = LoggerService::new(&bus, recorder)?;
     let controller = ControllerService::new(&bus, cfg, opts)?;
     let window = controller.window_len();
     let reference = ReferenceService::new(&bus, traj, 1.0 / cfg.controller.rate_hz, window, opts)?;
@@ -68,7 +66,7 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
     let (plant_r, est_r, rest, rec_r) = std::thread::scope(|s| {
-        let logger = s.spawn(|| log_until(raw, recorder, &stop));
+        let logger = s.spawn(|| logger.run_until(&stop));
         let c = s.spawn(move || controller.run().map(|_| ()));
         let r = s.spawn(move || reference.run().map(|_| ()));
         let sh = s.spawn(move || shaper.run().map(|_| ()));
@@ -93,25 +91,12 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     })
 }
 
-/// The logger loop: records everything until `stop`, then drains what is queued.
-fn log_until<R: RawSubscriber>(mut raw: R, mut rec: Recorder, stop: &AtomicBool) -> Result<RecorderStats> {
-    loop {
-        let stopping = stop.load(Ordering::SeqCst);
-        let wait = if stopping { Duration::ZERO } else { Duration::from_millis(50) };
-        match raw.recv_timeout(wait)? {
-            Some(sample) => rec.record(sample.topic, &sample.bytes)?,
-            None if stopping => return Ok(rec.finish()?),
-            None => {}
-        }
-    }
-}
-
 fn join<T>(h: std::thread::ScopedJoinHandle<'_, Result<T, ServiceError>>) -> Result<T, ServiceError> {
     h.join().unwrap_or_else(|_| Err(ServiceError::Config { service: "pipeline", what: "a service thread panicked".into() }))
 }
 
-fn join_any<T>(h: std::thread::ScopedJoinHandle<'_, Result<T>>) -> Result<T> {
-    h.join().unwrap_or_else(|_| Err(anyhow!("the logger thread panicked")))
+fn join_any<T, E: Into<anyhow::Error>>(h: std::thread::ScopedJoinHandle<'_, Result<T, E>>) -> Result<T> {
+    h.join().map_err(|_| anyhow!("the logger thread panicked"))?.map_err(Into::into)
 }
 
 /// The plant's result, unless another service failed first: a timeout in the plant is

@@ -9,5 +9,7 @@
 mod decode;
 mod paths;
 mod recorder;
+mod service;
 
 pub use recorder::{Recorder, RecorderError, RecorderOptions, RecorderStats, TopicCounts};
+pub use service::{LoggerError, LoggerService};
