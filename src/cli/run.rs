@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use flatflow::pipeline::{run_inproc, RunSummary};
 use flatflow::setup::{build, RunChoice};
-use flatflow_analysis::{analyze_bag, AnalyzeOptions};
+use flatflow_analysis::{analyze_bag, write_report, AnalyzeOptions};
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_core::trajectory::TrajectoryOptions;
 use flatflow_service::ServiceOptions;
@@ -121,6 +121,9 @@ pub struct RunArgs {
     /// Output bag [default: bags/<trajectory>-<method>-s<seed>.mcap].
     #[arg(long, value_name = "FILE")]
     pub bag: Option<PathBuf>,
+    /// Where the RMS report (report.md, plots) goes [default: next to the bag, <bag>-report/].
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
     /// Print a JSON summary instead of text.
     #[arg(long)]
     pub json: bool,
@@ -143,7 +146,14 @@ pub fn main(a: RunArgs) -> Result<()> {
     let bag = a.bag.clone().unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
     let summary = run_inproc(&cfg, &bag, a.flight.service_options())?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
-    print_summary(&summary, &analysis.metrics, a.json)
+    let report_dir = a.report.clone().unwrap_or_else(|| bag.with_file_name(format!("{}-report", stem(&bag))));
+    let title = format!("{} on {}", cfg.label, cfg.trajectory.name);
+    let report = write_report(std::slice::from_ref(&analysis), &report_dir, &title, "").context("writing the report")?;
+    print_summary(&summary, &analysis.metrics, &report, a.json)
+}
+
+fn stem(p: &std::path::Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
 }
 
 /// bags/<trajectory>-<label>-s<seed>.mcap with a file-name-safe label.
@@ -152,11 +162,11 @@ pub fn default_bag(trajectory: &str, label: &str, seed: u64) -> PathBuf {
     PathBuf::from("bags").join(format!("{trajectory}-{safe}-s{seed}.mcap"))
 }
 
-fn print_summary(s: &RunSummary, m: &flatflow_analysis::RunMetrics, json: bool) -> Result<()> {
+fn print_summary(s: &RunSummary, m: &flatflow_analysis::RunMetrics, report: &std::path::Path, json: bool) -> Result<()> {
     if json {
         let v = serde_json::json!({
             "bag": s.bag, "ticks": s.ticks, "sim_s": s.sim_s, "wall_s": s.wall_s,
-            "realtime_factor": s.sim_s / s.wall_s.max(1e-9), "metrics": m,
+            "realtime_factor": s.sim_s / s.wall_s.max(1e-9), "metrics": m, "report": report,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -165,6 +175,7 @@ fn print_summary(s: &RunSummary, m: &flatflow_analysis::RunMetrics, json: bool) 
         println!("method     {} on {} (seed {})", m.label, m.trajectory, m.seed);
         println!("RMS error  {:.4} m at 7 Hz, {:.4} m over all samples, max {:.4} m", m.rms_7hz, m.rms_all, m.max_error);
         println!("fallbacks  {}", m.fallbacks);
+        println!("report     {}", report.display());
     }
     Ok(())
 }

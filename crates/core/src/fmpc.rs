@@ -8,7 +8,8 @@
 //! (beyond the paper), each axis bounds the linearized command c_k = tau * v_k + s_k[j]
 //! (tilt ~ (tau_theta * xddd + xdd) / g, vertical speed = tau_z * zdd + zd, yaw rate = psid);
 //! in the variables W = c the bounds are a plain box, solved by Clarabel, which is called only
-//! when the closed-form optimum violates a bound (then it is not optimal; otherwise it is).
+//! when the closed-form optimum violates a bound and the previous tick's active set, re-solved
+//! with its bounds as equalities, fails the KKT conditions (both checks are exact).
 
 use crate::config::FmpcConfig;
 use crate::flatness::{inverse_input_map, FlatInput, FlatState, Input};
@@ -46,6 +47,8 @@ pub enum Outcome {
     Optimal {
         /// Axes solved by Clarabel this tick.
         solved: u32,
+        /// Axes whose previous active set was verified optimal (no Clarabel call).
+        warm: u32,
         /// Some axis reached only reduced accuracy.
         reduced_accuracy: bool,
     },
@@ -166,13 +169,14 @@ impl Fmpc {
         self.plan = world_plan(&sols, psi0, h);
         self.ticks_since_plan = 0;
         let (z_op, v_op) = self.plan[0];
-        let solved = sols.iter().filter(|s| s.outcome != AxisOutcome::ClosedForm).count() as u32;
+        let solved = sols.iter().filter(|s| matches!(s.outcome, AxisOutcome::Solved | AxisOutcome::ReducedAccuracy)).count() as u32;
+        let warm = sols.iter().filter(|s| s.outcome == AxisOutcome::ActiveSet).count() as u32;
         let reduced = sols.iter().any(|s| s.outcome == AxisOutcome::ReducedAccuracy);
         FmpcStep {
             input: inverse_input_map(&z_op, &v_op, &self.model),
             z_op,
             v_op,
-            outcome: Outcome::Optimal { solved, reduced_accuracy: reduced },
+            outcome: Outcome::Optimal { solved, warm, reduced_accuracy: reduced },
             iterations: sols.iter().map(|s| s.iterations).sum(),
             active_bounds: sols.iter().map(|s| s.active_bounds).sum(),
             cost: sols.iter().map(|s| s.cost).sum(),

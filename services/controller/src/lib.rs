@@ -71,7 +71,8 @@ fn hold(z: &FlatState) -> RefSample {
 
 fn fmpc_output(s: &FmpcStep) -> TickOutput {
     let (status, mode) = match s.outcome {
-        Outcome::Optimal { solved: 0, .. } => (msg::STATUS_CLOSED_FORM, msg::MODE_NOMINAL),
+        Outcome::Optimal { solved: 0, warm: 0, .. } => (msg::STATUS_CLOSED_FORM, msg::MODE_NOMINAL),
+        Outcome::Optimal { solved: 0, .. } => (msg::STATUS_ACTIVE_SET, msg::MODE_NOMINAL),
         Outcome::Optimal { reduced_accuracy: true, .. } => (msg::STATUS_ALMOST_SOLVED, msg::MODE_NOMINAL),
         Outcome::Optimal { .. } => (msg::STATUS_SOLVED, msg::MODE_NOMINAL),
         Outcome::ShiftedPlan => (msg::STATUS_FAILED, msg::MODE_SHIFTED_PLAN),

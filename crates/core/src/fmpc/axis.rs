@@ -25,6 +25,9 @@ pub enum AxisOutcome {
     Solved,
     /// Clarabel solved it with reduced accuracy.
     ReducedAccuracy,
+    /// The previous tick's active set, re-solved as an equality-constrained QP, satisfied
+    /// every KKT condition: the exact optimum without calling Clarabel.
+    ActiveSet,
 }
 
 /// Optimal plan of one axis.
@@ -51,6 +54,10 @@ struct Qp {
     gs: DMatrix<f64>,
     gr: DMatrix<f64>,
     q: Vec<f64>,
+    /// Hessian in W and the box bound (bounded QPs only), for the active-set check.
+    p: DMatrix<f64>,
+    /// Active set of the last optimum: -1 at the lower bound, +1 at the upper, 0 free.
+    active: Vec<i8>,
 }
 
 /// Bound data: c = m V + phim s0.
@@ -106,10 +113,34 @@ impl AxisMpc {
         let bound_ok = self.bound.as_ref().is_none_or(|b| max_abs(&b.command(&v_unc, &s0)) <= b.spec.max * (1.0 + 1e-9));
         let (v, outcome, iterations) = if bound_ok && !self.always_solve {
             (v_unc, AxisOutcome::ClosedForm, 0)
+        } else if let Some(v) = self.warm_active_set(&s0, &r) {
+            (v, AxisOutcome::ActiveSet, 0)
         } else {
             self.solve_qp(&s0, &r)?
         };
         Some(self.solution(&s0, &r, v, outcome, iterations))
+    }
+
+    /// Tries the last active set shifted by one tick, then unshifted: solves the QP with
+    /// those bounds as equalities and accepts it only if all KKT conditions hold.
+    fn warm_active_set(&mut self, s0: &DVector<f64>, r: &DVector<f64>) -> Option<DVector<f64>> {
+        if self.always_solve {
+            return None;
+        }
+        let (qp, b) = (self.qp.as_mut()?, self.bound.as_ref()?);
+        if qp.active.iter().all(|&a| a == 0) {
+            return None;
+        }
+        let q = &qp.gs * s0 + &qp.gr * r;
+        let mut shifted = qp.active[1..].to_vec();
+        shifted.push(*qp.active.last()?);
+        for guess in [shifted, qp.active.clone()] {
+            if let Some(w) = kkt_box_check(&qp.p, &q, b.spec.max, &guess) {
+                qp.active = guess;
+                return Some(&b.minv * (w - &b.phim * s0));
+            }
+        }
+        None
     }
 
     fn solve_qp(&mut self, s0: &DVector<f64>, r: &DVector<f64>) -> Option<(DVector<f64>, AxisOutcome, u32)> {
@@ -123,6 +154,9 @@ impl AxisMpc {
         let w = DVector::from_column_slice(&sol.x);
         if w.iter().any(|x| !x.is_finite()) {
             return None;
+        }
+        if let Some(b) = &self.bound {
+            qp.active = w.iter().map(|&x| active_sign(x, b.spec.max)).collect();
         }
         let v = match &self.bound {
             Some(b) => &b.minv * (w - &b.phim * s0),
@@ -254,7 +288,44 @@ fn build_qp(hess: &DMatrix<f64>, phi_y: &DMatrix<f64>, gam_y: &DMatrix<f64>, q: 
     let cones = if b.is_empty() { vec![] } else { vec![SupportedConeT::NonnegativeConeT(b.len())] };
     let q0 = vec![0.0; h];
     let solver = new_solver(&p, &q0, &a_csc, &b, &cones)?;
-    Ok(Qp { solver, gs, gr, q: q0 })
+    Ok(Qp { solver, gs, gr, q: q0, p, active: vec![0; h] })
+}
+
+/// Which bound an interior-point solution sits on. The tolerance only shapes the guess for the
+/// next tick; a wrong guess fails the exact KKT check and Clarabel runs.
+fn active_sign(w: f64, max: f64) -> i8 {
+    if w >= max * (1.0 - 1e-5) {
+        1
+    } else if w <= -max * (1.0 - 1e-5) {
+        -1
+    } else {
+        0
+    }
+}
+
+/// Solves min 1/2 w'Pw + q'w with w_i = sign_i * max on the guessed active set and checks
+/// the KKT conditions of the box QP |w| <= max: the free part inside the box, the gradient
+/// pushing each active component outwards. Returns w when the guess is optimal.
+fn kkt_box_check(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &[i8]) -> Option<DVector<f64>> {
+    let free: Vec<usize> = (0..guess.len()).filter(|&i| guess[i] == 0).collect();
+    let mut w = DVector::from_iterator(guess.len(), guess.iter().map(|&g| f64::from(g) * max));
+    if !free.is_empty() {
+        let pff = p.select_rows(&free).select_columns(&free);
+        let rhs = -(q + p * &w).select_rows(&free);
+        let wf = pff.cholesky()?.solve(&rhs);
+        for (k, &i) in free.iter().enumerate() {
+            w[i] = wf[k];
+        }
+    }
+    let tol = 1e-9 * (1.0 + max);
+    let grad = p * &w + q;
+    let scale = 1e-9 * (1.0 + q.amax());
+    let ok = guess.iter().enumerate().all(|(i, &g)| match g {
+        0 => w[i].abs() <= max + tol,
+        1 => grad[i] <= scale,
+        _ => grad[i] >= -scale,
+    });
+    ok.then_some(w)
 }
 
 /// Sparse copy of a dense matrix keeping only nonzeros (the bound matrix is +-I).

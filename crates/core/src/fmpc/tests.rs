@@ -54,15 +54,45 @@ fn data_update_solve_equals_fresh_solve() {
     let bound = Some(BoundSpec { tau: 0.3, state: Some(2), max: 0.5 });
     let (s0, refs) = sample_problem(20);
     let refs2: Vec<f64> = refs.iter().map(|r| 3.0 * r + 1.0).collect();
-    let mut reused = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
+    // always_solve: Clarabel on every call, so the second solve goes through update_q.
+    let mut reused = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, true).unwrap();
     reused.solve(&s0, &refs).unwrap();
     let a = reused.solve(&[1.0, 0.5, -0.2], &refs2).unwrap();
-    let mut fresh = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
+    let mut fresh = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, true).unwrap();
     let b = fresh.solve(&[1.0, 0.5, -0.2], &refs2).unwrap();
     assert_eq!(a.outcome, AxisOutcome::Solved, "bounds must be active for this test to mean anything");
     for (x, y) in a.inputs.iter().zip(&b.inputs) {
         assert!((x - y).abs() < 1e-8 * (1.0 + y.abs()), "{x} vs {y}");
     }
+}
+
+#[test]
+fn warm_active_set_is_verified_and_equals_clarabel() {
+    let bound = Some(BoundSpec { tau: 0.3, state: Some(2), max: 0.5 });
+    let (s0, refs) = sample_problem(20);
+    let refs: Vec<f64> = refs.iter().map(|r| 4.0 * r).collect();
+    let mut warm = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
+    let first = warm.solve(&s0, &refs).unwrap();
+    assert_eq!(first.outcome, AxisOutcome::Solved);
+    assert!(first.active_bounds > 0);
+    // A slightly different tick: same active set, different numbers.
+    let s1 = [s0[0] + 0.01, s0[1], s0[2]];
+    let second = warm.solve(&s1, &refs).unwrap();
+    assert_eq!(second.outcome, AxisOutcome::ActiveSet);
+    let mut cold = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
+    let reference = cold.solve(&s1, &refs).unwrap();
+    assert_eq!(reference.outcome, AxisOutcome::Solved);
+    // The active-set answer is exact; Clarabel's is within its tolerances. Compare the bounded
+    // quantities (the QP's variables) and the costs; the exact one can only be cheaper.
+    let (wa, wb) = (warm.bounded_quantity(&s1, &second.inputs).unwrap(), cold.bounded_quantity(&s1, &reference.inputs).unwrap());
+    for (a, b) in wa.iter().zip(&wb) {
+        assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+    }
+    assert!(second.cost <= reference.cost * (1.0 + 1e-9), "{} vs {}", second.cost, reference.cost);
+    assert!((second.cost - reference.cost).abs() < 1e-6 * reference.cost, "{} vs {}", second.cost, reference.cost);
+    // A very different tick: the old active set fails the KKT check, Clarabel runs.
+    let far: Vec<f64> = refs.iter().map(|r| -r).collect();
+    assert_eq!(warm.solve(&[-1.0, 0.0, 0.0], &far).unwrap().outcome, AxisOutcome::Solved);
 }
 
 /// Naive reference: projected gradient on the box in W, many iterations.
