@@ -121,26 +121,19 @@ impl AxisMpc {
         Some(self.solution(&s0, &r, v, outcome, iterations))
     }
 
-    /// Tries the last active set shifted by one tick, then unshifted: solves the QP with
-    /// those bounds as equalities and accepts it only if all KKT conditions hold.
+    /// Starts from the last active set shifted by one tick and refines it with a few exact
+    /// active-set updates; accepts the result only if every KKT condition holds.
     fn warm_active_set(&mut self, s0: &DVector<f64>, r: &DVector<f64>) -> Option<DVector<f64>> {
         if self.always_solve {
             return None;
         }
         let (qp, b) = (self.qp.as_mut()?, self.bound.as_ref()?);
-        if qp.active.iter().all(|&a| a == 0) {
-            return None;
-        }
         let q = &qp.gs * s0 + &qp.gr * r;
-        let mut shifted = qp.active[1..].to_vec();
-        shifted.push(*qp.active.last()?);
-        for guess in [shifted, qp.active.clone()] {
-            if let Some(w) = kkt_box_check(&qp.p, &q, b.spec.max, &guess) {
-                qp.active = guess;
-                return Some(&b.minv * (w - &b.phim * s0));
-            }
-        }
-        None
+        let mut guess = qp.active[1..].to_vec();
+        guess.push(*qp.active.last()?);
+        let w = kkt_box_check(&qp.p, &q, b.spec.max, &mut guess)?;
+        qp.active = guess;
+        Some(&b.minv * (w - &b.phim * s0))
     }
 
     fn solve_qp(&mut self, s0: &DVector<f64>, r: &DVector<f64>) -> Option<(DVector<f64>, AxisOutcome, u32)> {
@@ -303,10 +296,39 @@ fn active_sign(w: f64, max: f64) -> i8 {
     }
 }
 
-/// Solves min 1/2 w'Pw + q'w with w_i = sign_i * max on the guessed active set and checks
-/// the KKT conditions of the box QP |w| <= max: the free part inside the box, the gradient
-/// pushing each active component outwards. Returns w when the guess is optimal.
-fn kkt_box_check(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &[i8]) -> Option<DVector<f64>> {
+/// Solves min 1/2 w'Pw + q'w with w_i = sign_i * max on a guessed active set, then runs a
+/// few primal-dual active-set updates (free components outside the box join the active set at
+/// the bound they cross; active ones whose gradient points inwards leave it) until the KKT
+/// conditions of the box QP |w| <= max hold. Returns w only when they hold: then it is the
+/// exact optimum. Otherwise `None`, and the caller asks Clarabel.
+fn kkt_box_check(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &mut [i8]) -> Option<DVector<f64>> {
+    const UPDATES: usize = 6;
+    for _ in 0..=UPDATES {
+        let w = equality_solution(p, q, max, guess)?;
+        let grad = p * &w + q;
+        let tol = 1e-9 * (1.0 + max);
+        let scale = 1e-9 * (1.0 + q.amax());
+        let mut changed = false;
+        for i in 0..guess.len() {
+            let next = match guess[i] {
+                0 if w[i] > max + tol => 1,
+                0 if w[i] < -max - tol => -1,
+                1 if grad[i] > scale => 0,
+                -1 if grad[i] < -scale => 0,
+                g => g,
+            };
+            changed |= next != guess[i];
+            guess[i] = next;
+        }
+        if !changed {
+            return Some(w);
+        }
+    }
+    None
+}
+
+/// The minimizer with the active components fixed at their bounds.
+fn equality_solution(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &[i8]) -> Option<DVector<f64>> {
     let free: Vec<usize> = (0..guess.len()).filter(|&i| guess[i] == 0).collect();
     let mut w = DVector::from_iterator(guess.len(), guess.iter().map(|&g| f64::from(g) * max));
     if !free.is_empty() {
@@ -317,15 +339,7 @@ fn kkt_box_check(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &[i8]) -> 
             w[i] = wf[k];
         }
     }
-    let tol = 1e-9 * (1.0 + max);
-    let grad = p * &w + q;
-    let scale = 1e-9 * (1.0 + q.amax());
-    let ok = guess.iter().enumerate().all(|(i, &g)| match g {
-        0 => w[i].abs() <= max + tol,
-        1 => grad[i] <= scale,
-        _ => grad[i] >= -scale,
-    });
-    ok.then_some(w)
+    Some(w)
 }
 
 /// Sparse copy of a dense matrix keeping only nonzeros (the bound matrix is +-I).

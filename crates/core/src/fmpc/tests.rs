@@ -66,33 +66,37 @@ fn data_update_solve_equals_fresh_solve() {
     }
 }
 
+/// The active-set path (warm start + exact KKT check) against Clarabel on every call, over a
+/// sequence of related and unrelated problems: same optimum (the QP's variables to 1e-3 in a
+/// flat valley, the cost to 1e-6 relative), and the exact path never costs more.
 #[test]
-fn warm_active_set_is_verified_and_equals_clarabel() {
+fn active_set_path_agrees_with_clarabel() {
     let bound = Some(BoundSpec { tau: 0.3, state: Some(2), max: 0.5 });
-    let (s0, refs) = sample_problem(20);
-    let refs: Vec<f64> = refs.iter().map(|r| 4.0 * r).collect();
-    let mut warm = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
-    let first = warm.solve(&s0, &refs).unwrap();
-    assert_eq!(first.outcome, AxisOutcome::Solved);
-    assert!(first.active_bounds > 0);
-    // A slightly different tick: same active set, different numbers.
-    let s1 = [s0[0] + 0.01, s0[1], s0[2]];
-    let second = warm.solve(&s1, &refs).unwrap();
-    assert_eq!(second.outcome, AxisOutcome::ActiveSet);
-    let mut cold = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
-    let reference = cold.solve(&s1, &refs).unwrap();
-    assert_eq!(reference.outcome, AxisOutcome::Solved);
-    // The active-set answer is exact; Clarabel's is within its tolerances. Compare the bounded
-    // quantities (the QP's variables) and the costs; the exact one can only be cheaper.
-    let (wa, wb) = (warm.bounded_quantity(&s1, &second.inputs).unwrap(), cold.bounded_quantity(&s1, &reference.inputs).unwrap());
-    for (a, b) in wa.iter().zip(&wb) {
-        assert!((a - b).abs() < 1e-4, "{a} vs {b}");
+    let mut fast = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
+    let mut clarabel = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, true).unwrap();
+    let mut seen_active_set = 0;
+    let mut seed = 12345u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for k in 0..60 {
+        let amp = if k % 10 == 0 { 6.0 * rnd() } else { 4.0 };
+        let refs: Vec<f64> = (1..=20).map(|i| amp * ((i + k) as f64 * 0.15).sin()).collect();
+        let s0 = [0.3 + 0.01 * k as f64, rnd(), 0.3 * rnd()];
+        let a = fast.solve(&s0, &refs).unwrap();
+        let b = clarabel.solve(&s0, &refs).unwrap();
+        assert_eq!(b.outcome, AxisOutcome::Solved);
+        seen_active_set += usize::from(a.outcome == AxisOutcome::ActiveSet);
+        let (wa, wb) = (fast.bounded_quantity(&s0, &a.inputs).unwrap(), clarabel.bounded_quantity(&s0, &b.inputs).unwrap());
+        assert!(a.cost <= b.cost * (1.0 + 1e-9) + 1e-12, "tick {k}: {} vs {}", a.cost, b.cost);
+        assert!((a.cost - b.cost).abs() <= 1e-6 * b.cost.max(1e-9), "tick {k}: {} vs {}", a.cost, b.cost);
+        // P is ill-conditioned: equal costs allow W to differ within Clarabel's tolerance.
+        for (x, y) in wa.iter().zip(&wb) {
+            assert!((x - y).abs() < 1e-3, "tick {k}: {x} vs {y}");
+        }
     }
-    assert!(second.cost <= reference.cost * (1.0 + 1e-9), "{} vs {}", second.cost, reference.cost);
-    assert!((second.cost - reference.cost).abs() < 1e-6 * reference.cost, "{} vs {}", second.cost, reference.cost);
-    // A very different tick: the old active set fails the KKT check, Clarabel runs.
-    let far: Vec<f64> = refs.iter().map(|r| -r).collect();
-    assert_eq!(warm.solve(&[-1.0, 0.0, 0.0], &far).unwrap().outcome, AxisOutcome::Solved);
+    assert!(seen_active_set > 30, "the active-set path should carry most ticks: {seen_active_set}");
 }
 
 /// Naive reference: projected gradient on the box in W, many iterations.
