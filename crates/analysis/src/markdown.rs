@@ -1,0 +1,157 @@
+//! The text of `report.md`: tables of the metrics and links to the figures.
+
+use crate::stats::Spread;
+use crate::summary::{GroupSummary, Summary};
+use crate::RunMetrics;
+use std::fmt::Write;
+
+/// The whole report. `figures` are (caption, file name relative to the report).
+pub fn report(
+    title: &str,
+    notes: &str,
+    summary: &Summary,
+    runs: &[&RunMetrics],
+    figures: &[(String, String)],
+) -> String {
+    let mut md = format!("# {title}\n\n");
+    if !notes.trim().is_empty() {
+        md += &format!("{}\n\n", notes.trim());
+    }
+    md += &format!(
+        "{} runs, {} methods, {} trajectories. RMS of eq. 32: Euclidean (x, y, z) error between \
+         the flown position (true state, linearly interpolated) and the desired one, sampled at \
+         {}; \"all samples\" uses every true state instead.\n\n",
+        runs.len(),
+        summary.methods.len(),
+        summary.trajectories.len(),
+        rate_text(runs)
+    );
+    md += "## RMS tracking error, sampled (m)\n\nMean ± sample standard deviation over trials \
+           (number of trials in brackets).\n\n";
+    md += &group_table(summary, |g| spread_cell(&g.rms_7hz));
+    md += "\n## RMS tracking error, all samples (m)\n\n";
+    md += &group_table(summary, |g| spread_cell(&g.rms_all));
+    md += &improvements(summary);
+    md += "\n## Figures\n\n";
+    for (caption, file) in figures {
+        md += &format!("![{}]({file})\n\n", escape(caption));
+    }
+    md += &runs_table(runs);
+    md
+}
+
+fn rate_text(runs: &[&RunMetrics]) -> String {
+    let first = runs.first().map_or(0.0, |r| r.sample_hz);
+    if runs.iter().all(|r| r.sample_hz == first) {
+        format!("{first} Hz")
+    } else {
+        "different rates per run (see metrics.json)".into()
+    }
+}
+
+/// Makes text safe inside a table cell or link text.
+fn escape(text: &str) -> String {
+    text.replace('|', "\\|")
+        .replace('[', "\\[")
+        .replace(']', "\\]")
+}
+
+fn spread_cell(s: &Spread) -> String {
+    if s.n > 1 {
+        format!("{:.4} ± {:.4} ({})", s.mean, s.std, s.n)
+    } else {
+        format!("{:.4} (1)", s.mean)
+    }
+}
+
+fn header(first: &str, columns: &[String]) -> String {
+    let cols: Vec<String> = columns.iter().map(|c| escape(c)).collect();
+    let mut row = format!("| {first} | {} |\n", cols.join(" | "));
+    row += &format!("|---|{}\n", "---:|".repeat(columns.len()));
+    row
+}
+
+/// A method x trajectory table with `cell` of each group ("–" where there is none).
+fn group_table(summary: &Summary, cell: impl Fn(&GroupSummary) -> String) -> String {
+    let mut md = header("Method", &summary.trajectories);
+    for m in &summary.methods {
+        let cells: Vec<String> = summary
+            .trajectories
+            .iter()
+            .map(|t| summary.group(m, t).map_or_else(|| "–".into(), &cell))
+            .collect();
+        md += &format!("| {} | {} |\n", escape(m), cells.join(" | "));
+    }
+    md
+}
+
+fn pct_cell(p: Option<f64>) -> String {
+    p.map_or_else(|| "–".into(), |p| format!("{p:+.1} %"))
+}
+
+/// Per baseline, the improvement of every other method on each trajectory and on average.
+fn improvements(summary: &Summary) -> String {
+    let mut md = String::new();
+    for base in summary.baselines() {
+        let _ = write!(
+            md,
+            "\n## Improvement over {}\n\n(rms_{b} - rms_method) / rms_{b} × 100 of the mean \
+             sampled RMS; positive means better than {}.\n\n",
+            escape(base),
+            escape(base),
+            b = escape(base).to_lowercase()
+        );
+        let mut cols = summary.trajectories.clone();
+        cols.push("mean".into());
+        md += &header("Method", &cols);
+        for m in summary.methods.iter().filter(|m| m.as_str() != base) {
+            let mut cells: Vec<String> = summary
+                .trajectories
+                .iter()
+                .map(|t| pct_cell(summary.improvement(base, m, t)))
+                .collect();
+            cells.push(pct_cell(summary.mean_improvement(base, m)));
+            md += &format!("| {} | {} |\n", escape(m), cells.join(" | "));
+        }
+    }
+    md
+}
+
+fn truncated_cell(r: &RunMetrics) -> String {
+    match (r.truncated, r.incomplete()) {
+        (false, false) => "no".into(),
+        (t, _) => format!(
+            "{} (flown {:.1} of {:.1} s)",
+            if t { "yes" } else { "no, ended early" },
+            r.evaluated_s,
+            r.duration_s
+        ),
+    }
+}
+
+fn runs_table(runs: &[&RunMetrics]) -> String {
+    let mut md = String::from(
+        "## Runs\n\n| Label | Trajectory | Seed | RMS sampled (m) | RMS all (m) | Max error (m) \
+         | Fallbacks | Truncated | Solve median / p99 (ms) |\n\
+         |---|---|---:|---:|---:|---:|---:|---|---:|\n",
+    );
+    for r in runs {
+        let solve = r.solve_time.map_or_else(
+            || "–".into(),
+            |s| format!("{:.3} / {:.3}", s.median_ms, s.p99_ms),
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {} | {} | {solve} |",
+            escape(&r.label),
+            escape(&r.trajectory),
+            r.seed,
+            r.rms_7hz,
+            r.rms_all,
+            r.max_error,
+            r.fallbacks,
+            truncated_cell(r)
+        );
+    }
+    md
+}
