@@ -41,7 +41,10 @@ pub struct RunSummary {
 pub fn bag_metadata(cfg: &RunConfig, transport: &str) -> BTreeMap<String, String> {
     BTreeMap::from([
         ("run_config".to_string(), cfg.to_toml()),
-        ("flatflow_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        (
+            "flatflow_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
         ("transport".to_string(), transport.to_string()),
     ])
 }
@@ -49,7 +52,8 @@ pub fn bag_metadata(cfg: &RunConfig, transport: &str) -> BTreeMap<String, String
 /// Runs one flight in-process and records it to `bag`.
 pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<RunSummary> {
     cfg.validate()?;
-    let traj = Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
+    let traj =
+        Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
     let n_ticks = run_ticks(cfg, traj.duration_s());
     let start = traj.sample(0.0);
     let bus = InProcBus::new();
@@ -91,18 +95,37 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     })
 }
 
-fn join<T>(h: std::thread::ScopedJoinHandle<'_, Result<T, ServiceError>>) -> Result<T, ServiceError> {
-    h.join().unwrap_or_else(|_| Err(ServiceError::Config { service: "pipeline", what: "a service thread panicked".into() }))
+fn join<T>(
+    h: std::thread::ScopedJoinHandle<'_, Result<T, ServiceError>>,
+) -> Result<T, ServiceError> {
+    h.join().unwrap_or_else(|_| {
+        Err(ServiceError::Config {
+            service: "pipeline",
+            what: "a service thread panicked".into(),
+        })
+    })
 }
 
-fn join_any<T, E: Into<anyhow::Error>>(h: std::thread::ScopedJoinHandle<'_, Result<T, E>>) -> Result<T> {
-    h.join().map_err(|_| anyhow!("the logger thread panicked"))?.map_err(Into::into)
+fn join_any<T, E: Into<anyhow::Error>>(
+    h: std::thread::ScopedJoinHandle<'_, Result<T, E>>,
+) -> Result<T> {
+    h.join()
+        .map_err(|_| anyhow!("the logger thread panicked"))?
+        .map_err(Into::into)
 }
 
 /// The plant's result, unless another service failed first: a timeout in the plant is
 /// usually the consequence, so the other service's error is the one worth reporting.
-fn first_error(plant: Result<PlantStats, ServiceError>, est: Option<&ServiceError>, rest: &[Result<(), ServiceError>]) -> Result<PlantStats> {
-    let root = rest.iter().filter_map(|r| r.as_ref().err()).chain(est).find(|e| !matches!(e, ServiceError::Timeout { .. }));
+fn first_error(
+    plant: Result<PlantStats, ServiceError>,
+    est: Option<&ServiceError>,
+    rest: &[Result<(), ServiceError>],
+) -> Result<PlantStats> {
+    let root = rest
+        .iter()
+        .filter_map(|r| r.as_ref().err())
+        .chain(est)
+        .find(|e| !matches!(e, ServiceError::Timeout { .. }));
     match (plant, root) {
         (Ok(p), None) => Ok(p),
         (_, Some(e)) => Err(anyhow!("{e}")),

@@ -102,7 +102,10 @@ pub fn method_label(kind: ControllerKind, constrained: bool, shaper: ShaperKind)
 /// Builds and validates the run configuration.
 pub fn build(choice: &RunChoice) -> Result<RunConfig> {
     let dir = &choice.config_dir;
-    let vehicle_path = choice.vehicle.clone().unwrap_or_else(|| dir.join("vehicles/ardrone.toml"));
+    let vehicle_path = choice
+        .vehicle
+        .clone()
+        .unwrap_or_else(|| dir.join("vehicles/ardrone.toml"));
     let mut vehicle = VehicleParams::load(&vehicle_path).context("vehicle file")?;
     if let Some(w) = choice.wind {
         vehicle.wind.steady_mps = w;
@@ -110,19 +113,29 @@ pub fn build(choice: &RunChoice) -> Result<RunConfig> {
     if let Some(g) = choice.gusts {
         vehicle.wind.gust_std_mps = g;
     }
-    let model_path = choice.model.clone().unwrap_or_else(|| dir.join("model.toml"));
+    let model_path = choice
+        .model
+        .clone()
+        .unwrap_or_else(|| dir.join("model.toml"));
     let model: ModelParams = load_toml(&model_path).context("model file")?;
-    let mut controller: ControllerConfig = load_toml(&dir.join("controller.toml")).context("controller file")?;
+    let mut controller: ControllerConfig =
+        load_toml(&dir.join("controller.toml")).context("controller file")?;
     controller.kind = choice.controller.unwrap_or(controller.kind);
     controller.fmpc.constrained = choice.constrained.unwrap_or(controller.fmpc.constrained);
     controller.fmpc.horizon = choice.horizon.unwrap_or(controller.fmpc.horizon);
     controller.rate_hz = choice.rate_hz.unwrap_or(controller.rate_hz);
     let traj_path = trajectory_path(dir, &choice.trajectory);
-    let trajectory = TrajectorySpec::load(&traj_path).with_context(|| format!("trajectory {}", traj_path.display()))?;
+    let trajectory = TrajectorySpec::load(&traj_path)
+        .with_context(|| format!("trajectory {}", traj_path.display()))?;
     if choice.options.loops.is_some() && !trajectory.closed {
-        bail!("--loops needs a closed trajectory; {} is open", trajectory.name);
+        bail!(
+            "--loops needs a closed trajectory; {} is open",
+            trajectory.name
+        );
     }
-    let label = choice.label.clone().unwrap_or_else(|| method_label(controller.kind, controller.fmpc.constrained, choice.shaper));
+    let label = choice.label.clone().unwrap_or_else(|| {
+        method_label(controller.kind, controller.fmpc.constrained, choice.shaper)
+    });
     let cfg = RunConfig {
         label,
         seed: choice.seed,

@@ -37,16 +37,27 @@ fn fmpc_flight_records_every_topic_with_consistent_counts() {
         assert_eq!(counts.get(topic).copied(), Some(n), "{topic}");
     }
     for derived in ["/tf", "/viz/flown_path", "/viz/desired_path"] {
-        assert!(counts.get(derived).copied().unwrap_or(0) > 0, "{derived} missing: {counts:?}");
+        assert!(
+            counts.get(derived).copied().unwrap_or(0) > 0,
+            "{derived} missing: {counts:?}"
+        );
     }
     // Sequence numbers are gapless per topic.
     let cmds = bag.decode(&topics::COMMAND).unwrap();
-    assert!(cmds.iter().enumerate().all(|(i, c)| c.header.seq == i as u64 && c.tick == i as u64));
+    assert!(cmds
+        .iter()
+        .enumerate()
+        .all(|(i, c)| c.header.seq == i as u64 && c.tick == i as u64));
     // The bag alone says how it was produced.
     let stored = RunConfig::from_toml(&bag.metadata["run_config"], "bag").unwrap();
     assert_eq!(stored, cfg);
-    let m = analyze_bag(&bag_path, &AnalyzeOptions::default()).unwrap().metrics;
-    assert!(m.rms_7hz.is_finite() && m.rms_7hz < 0.3, "FMPC should track the short hop: {m:?}");
+    let m = analyze_bag(&bag_path, &AnalyzeOptions::default())
+        .unwrap()
+        .metrics;
+    assert!(
+        m.rms_7hz.is_finite() && m.rms_7hz < 0.3,
+        "FMPC should track the short hop: {m:?}"
+    );
     assert_eq!(m.fallbacks, 0);
 }
 
@@ -64,15 +75,25 @@ fn same_seed_same_bag_different_seed_different_bag() {
     // topic's message sequence must be identical to the byte.
     let content = |bag: &Bag| {
         let mut per_topic: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-        for m in bag.messages.iter().filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str())) {
-            per_topic.entry(m.topic.clone()).or_default().push((m.log_time_ns, m.data.clone()));
+        for m in bag
+            .messages
+            .iter()
+            .filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str()))
+        {
+            per_topic
+                .entry(m.topic.clone())
+                .or_default()
+                .push((m.log_time_ns, m.data.clone()));
         }
         per_topic
     };
     let (ca, cb) = (content(&a), content(&b));
     assert_eq!(ca.keys().collect::<Vec<_>>(), cb.keys().collect::<Vec<_>>());
     for (topic, msgs) in &ca {
-        assert!(msgs == &cb[topic], "{topic} differs between two runs with the same seed");
+        assert!(
+            msgs == &cb[topic],
+            "{topic} differs between two runs with the same seed"
+        );
     }
     assert_ne!(content(&a), content(&c), "the seed must matter");
     assert_eq!(a.metadata, b.metadata);
@@ -96,7 +117,9 @@ fn invalid_config_is_refused_before_anything_runs() {
     let mut cfg = short_config(ControllerKind::Fmpc, false, 1);
     cfg.vehicle.tau_phi = -1.0;
     let p = bag_in(&dir, "never.mcap");
-    let err = run_inproc(&cfg, &p, ServiceOptions::default()).unwrap_err().to_string();
+    let err = run_inproc(&cfg, &p, ServiceOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("vehicle.tau_phi"), "{err}");
     assert!(!p.exists(), "no bag for a refused run");
 }

@@ -24,7 +24,9 @@ pub struct AnalyzeArgs {
 
 /// Analyzes the bags.
 pub fn main(a: AnalyzeArgs) -> Result<()> {
-    let opts = AnalyzeOptions { sample_hz: a.sample_hz };
+    let opts = AnalyzeOptions {
+        sample_hz: a.sample_hz,
+    };
     let runs = a
         .bags
         .iter()
@@ -34,11 +36,17 @@ pub fn main(a: AnalyzeArgs) -> Result<()> {
         let m: Vec<_> = runs.iter().map(|r| &r.metrics).collect();
         println!("{}", serde_json::to_string_pretty(&m)?);
     } else {
-        println!("{:<24} {:<10} {:>5} {:>10} {:>10} {:>10}", "method", "trajectory", "seed", "rms@7Hz", "rms(all)", "max");
+        println!(
+            "{:<24} {:<10} {:>5} {:>10} {:>10} {:>10}",
+            "method", "trajectory", "seed", "rms@7Hz", "rms(all)", "max"
+        );
         for r in &runs {
             let m = &r.metrics;
             let cut = if m.truncated { " (truncated bag)" } else { "" };
-            println!("{:<24} {:<10} {:>5} {:>10.4} {:>10.4} {:>10.4}{cut}", m.label, m.trajectory, m.seed, m.rms_7hz, m.rms_all, m.max_error);
+            println!(
+                "{:<24} {:<10} {:>5} {:>10.4} {:>10.4} {:>10.4}{cut}",
+                m.label, m.trajectory, m.seed, m.rms_7hz, m.rms_all, m.max_error
+            );
         }
     }
     if let Some(dir) = a.out {

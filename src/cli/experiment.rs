@@ -61,7 +61,8 @@ PD and FMPC unable to track trajectory 3 (inputs beyond the vehicle's limits); F
 pub fn main(a: ExperimentArgs) -> Result<()> {
     let total = a.methods.len() as u64 * a.trajectories.len() as u64 * a.trials;
     let bar = ProgressBar::new(total).with_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {msg}  [{elapsed_precise}]").expect("static template"),
+        ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {msg}  [{elapsed_precise}]")
+            .expect("static template"),
     );
     let mut bags = Vec::new();
     for traj in &a.trajectories {
@@ -74,18 +75,30 @@ pub fn main(a: ExperimentArgs) -> Result<()> {
                 choice.trajectory = traj.clone();
                 choice.seed = seed;
                 let cfg = build(&choice)?;
-                bar.set_message(format!("{} on {} seed {seed}", cfg.label, cfg.trajectory.name));
+                bar.set_message(format!(
+                    "{} on {} seed {seed}",
+                    cfg.label, cfg.trajectory.name
+                ));
                 let name = default_bag(&cfg.trajectory.name, &cfg.label, seed);
                 let bag = a.bags.join(name.file_name().context("bag name")?);
-                run_inproc(&cfg, &bag, a.flight.service_options()).with_context(|| format!("{} on {}", cfg.label, cfg.trajectory.name))?;
+                run_inproc(&cfg, &bag, a.flight.service_options())
+                    .with_context(|| format!("{} on {}", cfg.label, cfg.trajectory.name))?;
                 bags.push(bag);
                 bar.inc(1);
             }
         }
     }
     bar.finish_with_message("flights done");
-    let runs = bags.iter().map(|b| analyze_bag(b, &AnalyzeOptions::default())).collect::<Result<Vec<_>, _>>()?;
-    let report = write_report(&runs, &a.out, "flatflow experiment: PD vs FMPC", PAPER_NOTES)?;
+    let runs = bags
+        .iter()
+        .map(|b| analyze_bag(b, &AnalyzeOptions::default()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let report = write_report(
+        &runs,
+        &a.out,
+        "flatflow experiment: PD vs FMPC",
+        PAPER_NOTES,
+    )?;
     write_json(&runs, &a.out.join("metrics.json"))?;
     println!("report: {}", report.display());
     Ok(())

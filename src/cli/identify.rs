@@ -24,13 +24,28 @@ pub struct IdentifyArgs {
 /// Runs the identification and writes the model file.
 pub fn main(a: IdentifyArgs) -> Result<()> {
     let dir = default_config_dir();
-    let vpath = a.vehicle.unwrap_or_else(|| dir.join("vehicles/ardrone.toml"));
+    let vpath = a
+        .vehicle
+        .unwrap_or_else(|| dir.join("vehicles/ardrone.toml"));
     let vehicle = VehicleParams::load(&vpath)?;
-    let id = identify(&vehicle, &IdentSettings { seed: a.seed, ..Default::default() });
+    let id = identify(
+        &vehicle,
+        &IdentSettings {
+            seed: a.seed,
+            ..Default::default()
+        },
+    );
     let paper = ModelParams::PAPER;
     println!("channel   fitted tau [s]   paper [s]   fit RMS residual   observed gain");
-    for (name, fit, p) in [("z", id.z, paper.tau_z), ("phi", id.phi, paper.tau_phi), ("theta", id.theta, paper.tau_theta)] {
-        println!("{name:<9} {:>14.3} {:>11.1} {:>18.4} {:>15.3}", fit.tau, p, fit.rms_residual, fit.observed_gain);
+    for (name, fit, p) in [
+        ("z", id.z, paper.tau_z),
+        ("phi", id.phi, paper.tau_phi),
+        ("theta", id.theta, paper.tau_theta),
+    ] {
+        println!(
+            "{name:<9} {:>14.3} {:>11.1} {:>18.4} {:>15.3}",
+            fit.tau, p, fit.rms_residual, fit.observed_gain
+        );
     }
     let m = id.model();
     let text = format!(
@@ -42,7 +57,9 @@ pub fn main(a: IdentifyArgs) -> Result<()> {
     match a.out.as_deref() {
         Some("-") => print!("{text}"),
         out => {
-            let path = out.map(PathBuf::from).unwrap_or_else(|| dir.join("model.toml"));
+            let path = out
+                .map(PathBuf::from)
+                .unwrap_or_else(|| dir.join("model.toml"));
             std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
             println!("model written to {}", path.display());
         }

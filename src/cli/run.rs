@@ -71,7 +71,14 @@ pub struct FlightArgs {
 impl FlightArgs {
     /// A run choice with these settings.
     pub fn choice(&self) -> RunChoice {
-        let mut c = RunChoice { settle_s: self.settle, horizon: self.horizon, rate_hz: self.rate, wind: self.wind, gusts: self.gusts, ..Default::default() };
+        let mut c = RunChoice {
+            settle_s: self.settle,
+            horizon: self.horizon,
+            rate_hz: self.rate,
+            wind: self.wind,
+            gusts: self.gusts,
+            ..Default::default()
+        };
         if let Some(d) = &self.config_dir {
             c.config_dir = d.clone();
         }
@@ -82,13 +89,20 @@ impl FlightArgs {
 
     /// Service options.
     pub fn service_options(&self) -> ServiceOptions {
-        ServiceOptions { timeout: Duration::from_secs_f64(self.timeout.clamp(0.1, 3600.0)) }
+        ServiceOptions {
+            timeout: Duration::from_secs_f64(self.timeout.clamp(0.1, 3600.0)),
+        }
     }
 }
 
 fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("{e} in {s:?}"))?;
-    v.try_into().map_err(|_| format!("expected three comma-separated numbers, got {s:?}"))
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("{e} in {s:?}"))?;
+    v.try_into()
+        .map_err(|_| format!("expected three comma-separated numbers, got {s:?}"))
 }
 
 /// `flatflow run`: one flight.
@@ -137,32 +151,59 @@ pub fn main(a: RunArgs) -> Result<()> {
     choice.controller = Some(a.controller.into());
     choice.constrained = Some(a.constrained);
     choice.trajectory = a.trajectory.clone();
-    choice.options = TrajectoryOptions { loops: a.loops, reverse: a.reverse, time_scale: a.time_scale };
+    choice.options = TrajectoryOptions {
+        loops: a.loops,
+        reverse: a.reverse,
+        time_scale: a.time_scale,
+    };
     choice.shaper = match a.shaper {
         ShaperArg::None => ShaperKind::None,
     };
     choice.seed = a.seed;
     let cfg = build(&choice)?;
-    let bag = a.bag.clone().unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
+    let bag = a
+        .bag
+        .clone()
+        .unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
     let summary = run_inproc(&cfg, &bag, a.flight.service_options())?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
-    let report_dir = a.report.clone().unwrap_or_else(|| bag.with_file_name(format!("{}-report", stem(&bag))));
+    let report_dir = a
+        .report
+        .clone()
+        .unwrap_or_else(|| bag.with_file_name(format!("{}-report", stem(&bag))));
     let title = format!("{} on {}", cfg.label, cfg.trajectory.name);
-    let report = write_report(std::slice::from_ref(&analysis), &report_dir, &title, "").context("writing the report")?;
+    let report = write_report(std::slice::from_ref(&analysis), &report_dir, &title, "")
+        .context("writing the report")?;
     print_summary(&summary, &analysis.metrics, &report, a.json)
 }
 
 fn stem(p: &std::path::Path) -> String {
-    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "run".into())
 }
 
 /// bags/<trajectory>-<label>-s<seed>.mcap with a file-name-safe label.
 pub fn default_bag(trajectory: &str, label: &str, seed: u64) -> PathBuf {
-    let safe: String = label.chars().map(|c| if c.is_ascii_alphanumeric() { c.to_ascii_lowercase() } else { '-' }).collect();
+    let safe: String = label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '-'
+            }
+        })
+        .collect();
     PathBuf::from("bags").join(format!("{trajectory}-{safe}-s{seed}.mcap"))
 }
 
-fn print_summary(s: &RunSummary, m: &flatflow_analysis::RunMetrics, report: &std::path::Path, json: bool) -> Result<()> {
+fn print_summary(
+    s: &RunSummary,
+    m: &flatflow_analysis::RunMetrics,
+    report: &std::path::Path,
+    json: bool,
+) -> Result<()> {
     if json {
         let v = serde_json::json!({
             "bag": s.bag, "ticks": s.ticks, "sim_s": s.sim_s, "wall_s": s.wall_s,
@@ -171,9 +212,21 @@ fn print_summary(s: &RunSummary, m: &flatflow_analysis::RunMetrics, report: &std
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("bag        {}", s.bag.display());
-        println!("flight     {:.1} s simulated in {:.2} s ({:.0}x real time), {} ticks", s.sim_s, s.wall_s, s.sim_s / s.wall_s.max(1e-9), s.ticks);
-        println!("method     {} on {} (seed {})", m.label, m.trajectory, m.seed);
-        println!("RMS error  {:.4} m at 7 Hz, {:.4} m over all samples, max {:.4} m", m.rms_7hz, m.rms_all, m.max_error);
+        println!(
+            "flight     {:.1} s simulated in {:.2} s ({:.0}x real time), {} ticks",
+            s.sim_s,
+            s.wall_s,
+            s.sim_s / s.wall_s.max(1e-9),
+            s.ticks
+        );
+        println!(
+            "method     {} on {} (seed {})",
+            m.label, m.trajectory, m.seed
+        );
+        println!(
+            "RMS error  {:.4} m at 7 Hz, {:.4} m over all samples, max {:.4} m",
+            m.rms_7hz, m.rms_all, m.max_error
+        );
         println!("fallbacks  {}", m.fallbacks);
         println!("report     {}", report.display());
     }

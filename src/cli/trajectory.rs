@@ -4,7 +4,9 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use flatflow::setup::{default_config_dir, trajectory_path};
 use flatflow_core::params::{load_toml, ModelParams, VehicleParams};
-use flatflow_core::trajectory::{check, time_scale_for_limits, Trajectory, TrajectoryOptions, TrajectorySpec};
+use flatflow_core::trajectory::{
+    check, time_scale_for_limits, Trajectory, TrajectoryOptions, TrajectorySpec,
+};
 use std::path::PathBuf;
 
 /// Trajectory tools.
@@ -45,25 +47,69 @@ pub fn main(c: TrajectoryCommand) -> Result<()> {
 
 fn check_main(a: CheckArgs) -> Result<()> {
     let dir = default_config_dir();
-    let vehicle = VehicleParams::load(&a.vehicle.unwrap_or_else(|| dir.join("vehicles/ardrone.toml")))?;
+    let vehicle = VehicleParams::load(
+        &a.vehicle
+            .unwrap_or_else(|| dir.join("vehicles/ardrone.toml")),
+    )?;
     let model: ModelParams = load_toml(&a.model.unwrap_or_else(|| dir.join("model.toml")))?;
     let spec = TrajectorySpec::load(&trajectory_path(&dir, &a.trajectory))?;
     let opts = TrajectoryOptions::default();
     let traj = Trajectory::generate(&spec, &opts)?;
     let r = check(&traj, &model, &vehicle.limits, a.dt.clamp(1e-4, 1.0));
-    let fit = a.fit.map(|m| time_scale_for_limits(&spec, &opts, &model, &vehicle.limits, m)).transpose()?;
+    let fit = a
+        .fit
+        .map(|m| time_scale_for_limits(&spec, &opts, &model, &vehicle.limits, m))
+        .transpose()?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "trajectory": spec.name, "duration_s": traj.duration_s(), "check": r, "feasible_time_scale": fit }))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &serde_json::json!({ "trajectory": spec.name, "duration_s": traj.duration_s(), "check": r, "feasible_time_scale": fit })
+            )?
+        );
         return Ok(());
     }
     let l = vehicle.limits;
-    println!("{} ({:.1} s): {}", spec.name, traj.duration_s(), if r.feasible { "within the limits" } else { "EXCEEDS the limits" });
-    println!("  tilt command     max {:.3} rad at t = {:.2} s   limit {:.3}  ({:.0} %)", r.max_tilt_rad.0, r.max_tilt_rad.1, l.max_tilt_rad, 100.0 * r.max_tilt_rad.0 / l.max_tilt_rad);
-    println!("  vertical speed   max {:.3} m/s at t = {:.2} s   limit {:.3}  ({:.0} %)", r.max_vz_mps.0, r.max_vz_mps.1, l.max_vz_mps, 100.0 * r.max_vz_mps.0 / l.max_vz_mps);
-    println!("  yaw rate         max {:.3} rad/s at t = {:.2} s   limit {:.3}  ({:.0} %)", r.max_yaw_rate_radps.0, r.max_yaw_rate_radps.1, l.max_yaw_rate_radps, 100.0 * r.max_yaw_rate_radps.0 / l.max_yaw_rate_radps);
-    println!("  samples over a limit: {:.1} %", 100.0 * r.violating_fraction);
+    println!(
+        "{} ({:.1} s): {}",
+        spec.name,
+        traj.duration_s(),
+        if r.feasible {
+            "within the limits"
+        } else {
+            "EXCEEDS the limits"
+        }
+    );
+    println!(
+        "  tilt command     max {:.3} rad at t = {:.2} s   limit {:.3}  ({:.0} %)",
+        r.max_tilt_rad.0,
+        r.max_tilt_rad.1,
+        l.max_tilt_rad,
+        100.0 * r.max_tilt_rad.0 / l.max_tilt_rad
+    );
+    println!(
+        "  vertical speed   max {:.3} m/s at t = {:.2} s   limit {:.3}  ({:.0} %)",
+        r.max_vz_mps.0,
+        r.max_vz_mps.1,
+        l.max_vz_mps,
+        100.0 * r.max_vz_mps.0 / l.max_vz_mps
+    );
+    println!(
+        "  yaw rate         max {:.3} rad/s at t = {:.2} s   limit {:.3}  ({:.0} %)",
+        r.max_yaw_rate_radps.0,
+        r.max_yaw_rate_radps.1,
+        l.max_yaw_rate_radps,
+        100.0 * r.max_yaw_rate_radps.0 / l.max_yaw_rate_radps
+    );
+    println!(
+        "  samples over a limit: {:.1} %",
+        100.0 * r.violating_fraction
+    );
     if let Some(s) = fit {
-        println!("  feasible at {:.0} % of the limits with --time-scale {s:.3}", 100.0 * a.fit.unwrap_or(1.0));
+        println!(
+            "  feasible at {:.0} % of the limits with --time-scale {s:.3}",
+            100.0 * a.fit.unwrap_or(1.0)
+        );
     }
     Ok(())
 }

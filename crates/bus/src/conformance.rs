@@ -2,13 +2,17 @@
 //! the tests, run in the backend's own test module.
 
 use crate::{Bus, Publisher, RawSubscriber, Subscriber};
-use flatflow_msgs::{decode, topics, Clock, Message, ReferenceWindow, SeqStamp};
+use flatflow_msgs::{decode, topics, Clock, Command, Message, ReferenceWindow, SeqStamp, Timing};
 use std::time::Duration;
 
 const WAIT: Duration = Duration::from_secs(5);
 
 fn clock(tick: u64) -> Clock {
-    Clock { header: SeqStamp::at(tick * 100), tick, phase: 0 }
+    Clock {
+        header: SeqStamp::at(tick * 100),
+        tick,
+        phase: 0,
+    }
 }
 
 /// Messages arrive in order, with the publisher's sequence numbers.
@@ -19,7 +23,10 @@ pub fn delivery_and_order<B: Bus>(bus: B) {
         publ.publish(clock(t)).unwrap();
     }
     for t in 0..100 {
-        let m = sub.recv_timeout(WAIT).unwrap().expect("message within the deadline");
+        let m = sub
+            .recv_timeout(WAIT)
+            .unwrap()
+            .expect("message within the deadline");
         assert_eq!((m.tick, m.header.seq), (t, t));
     }
     assert_eq!(publ.published(), 100);
@@ -30,7 +37,11 @@ pub fn delivery_and_order<B: Bus>(bus: B) {
 pub fn large_messages<B: Bus>(bus: B) {
     let mut sub = bus.subscriber(topics::REFERENCE_RAW).unwrap();
     let mut publ = bus.publisher(topics::REFERENCE_RAW).unwrap();
-    let mut w = ReferenceWindow { len: 128, dt_s: 0.1, ..Default::default() };
+    let mut w = ReferenceWindow {
+        len: 128,
+        dt_s: 0.1,
+        ..Default::default()
+    };
     for (i, p) in w.points.iter_mut().enumerate() {
         p.pos_m = [i as f64, -(i as f64), 0.5];
         p.yaw_rad = 1e-3 * i as f64;
@@ -44,7 +55,9 @@ pub fn large_messages<B: Bus>(bus: B) {
 pub fn several_subscribers<B: Bus>(bus: B) {
     let mut a = bus.subscriber(topics::CLOCK).unwrap();
     let mut b = bus.subscriber(topics::CLOCK).unwrap();
-    let mut raw = bus.raw_subscriber(&[topics::CLOCK.name, topics::COMMAND.name]).unwrap();
+    let mut raw = bus
+        .raw_subscriber(&[topics::CLOCK.name, topics::COMMAND.name])
+        .unwrap();
     let mut publ = bus.publisher(topics::CLOCK).unwrap();
     publ.publish(clock(7)).unwrap();
     for s in [&mut a, &mut b] {
@@ -75,7 +88,130 @@ pub fn vanished_subscriber<B: Bus>(bus: B) {
     drop(gone);
     publ.publish(clock(3)).unwrap();
     assert_eq!(kept.recv_timeout(WAIT).unwrap().map(|m| m.tick), Some(3));
-    assert_eq!(kept.recv_timeout(Duration::from_millis(50)).unwrap(), None, "timeout is silence, not an error");
+    assert_eq!(
+        kept.recv_timeout(Duration::from_millis(50)).unwrap(),
+        None,
+        "timeout is silence, not an error"
+    );
+}
+
+/// Several publishers on one topic: every message arrives, each publisher numbers its own
+/// messages from 0, and each publisher's messages keep their order.
+pub fn several_publishers<B: Bus>(bus: B) {
+    let mut sub = bus.subscriber(topics::CLOCK).unwrap();
+    let mut a = bus.publisher(topics::CLOCK).unwrap();
+    let mut b = bus.publisher(topics::CLOCK).unwrap();
+    for t in 0..20 {
+        a.publish(clock(t)).unwrap();
+        b.publish(clock(1000 + t)).unwrap();
+    }
+    let mut got = Vec::new();
+    for _ in 0..40 {
+        got.push(
+            sub.recv_timeout(WAIT)
+                .unwrap()
+                .expect("message within the deadline"),
+        );
+    }
+    let (from_a, from_b): (Vec<&Clock>, Vec<&Clock>) = got.iter().partition(|m| m.tick < 1000);
+    for (msgs, base) in [(from_a, 0), (from_b, 1000)] {
+        let ticks: Vec<_> = msgs.iter().map(|m| (m.tick, m.header.seq)).collect();
+        let want: Vec<_> = (0..20).map(|t| (base + t, t)).collect();
+        assert_eq!(ticks, want);
+    }
+    assert_eq!(sub.try_recv().unwrap(), None);
+}
+
+/// A publisher that disappears while a subscriber waits: what it sent is delivered, then the
+/// wait ends in a timeout (not an error, not a panic), and a new publisher is heard again.
+pub fn vanished_publisher<B: Bus>(bus: B) {
+    let mut sub = bus.subscriber(topics::CLOCK).unwrap();
+    let mut publ = bus.publisher(topics::CLOCK).unwrap();
+    publ.publish(clock(1)).unwrap();
+    let dropper = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(20));
+        drop(publ);
+    });
+    assert_eq!(sub.recv_timeout(WAIT).unwrap().map(|m| m.tick), Some(1));
+    assert_eq!(
+        sub.recv_timeout(Duration::from_millis(200)).unwrap(),
+        None,
+        "timeout, not an error"
+    );
+    dropper.join().unwrap();
+    let mut again = bus.publisher(topics::CLOCK).unwrap();
+    again.publish(clock(2)).unwrap();
+    let m = sub
+        .recv_timeout(WAIT)
+        .unwrap()
+        .expect("the new publisher is heard");
+    assert_eq!((m.tick, m.header.seq), (2, 0));
+}
+
+/// The raw subscriber hears every listed topic, labels each sample with its topic, and
+/// ignores topics it did not list.
+pub fn raw_several_topics<B: Bus>(bus: B) {
+    let mut raw = bus
+        .raw_subscriber(&[topics::CLOCK.name, topics::COMMAND.name])
+        .unwrap();
+    let mut clocks = bus.publisher(topics::CLOCK).unwrap();
+    let mut commands = bus.publisher(topics::COMMAND).unwrap();
+    let mut unlisted = bus.publisher(topics::TIMING).unwrap();
+    unlisted.publish(Timing::default()).unwrap();
+    clocks.publish(clock(5)).unwrap();
+    commands
+        .publish(Command {
+            tick: 6,
+            zd_cmd_mps: 0.25,
+            ..Default::default()
+        })
+        .unwrap();
+    let mut seen = Vec::new();
+    for _ in 0..2 {
+        let r = raw.recv_timeout(WAIT).unwrap().expect("raw sample");
+        let tick = match r.topic {
+            t if t == topics::CLOCK.name => decode::<Clock>(&r.bytes).unwrap().tick,
+            t if t == topics::COMMAND.name => decode::<Command>(&r.bytes).unwrap().tick,
+            other => panic!("unexpected topic {other}"),
+        };
+        seen.push((r.topic, tick));
+    }
+    seen.sort();
+    assert_eq!(seen, [(topics::COMMAND.name, 6), (topics::CLOCK.name, 5)]);
+    assert_eq!(raw.recv_timeout(Duration::from_millis(50)).unwrap(), None);
+}
+
+/// Lock-step between two threads (tick out, answer back) loses nothing and keeps order.
+pub fn lock_step_round_trip<B: Bus>(bus: B) {
+    const TICKS: u64 = 200;
+    let mut ticks_in = bus.subscriber(topics::CLOCK).unwrap();
+    let mut answers = bus.publisher(topics::COMMAND).unwrap();
+    let mut ticks_out = bus.publisher(topics::CLOCK).unwrap();
+    let mut answers_in = bus.subscriber(topics::COMMAND).unwrap();
+    let echo = std::thread::spawn(move || {
+        for _ in 0..TICKS {
+            let c = ticks_in
+                .recv_timeout(WAIT)
+                .unwrap()
+                .expect("tick within the deadline");
+            answers
+                .publish(Command {
+                    tick: c.tick,
+                    ..Default::default()
+                })
+                .unwrap();
+        }
+    });
+    for t in 0..TICKS {
+        ticks_out.publish(clock(t)).unwrap();
+        let a = answers_in
+            .recv_timeout(WAIT)
+            .unwrap()
+            .expect("answer within the deadline");
+        assert_eq!((a.tick, a.header.seq), (t, t));
+    }
+    echo.join().unwrap();
+    assert_eq!(answers_in.rejected(), 0);
 }
 
 /// `Message` is implemented consistently (a sanity check the suite relies on).
@@ -108,6 +244,22 @@ macro_rules! conformance_suite {
         #[test]
         fn conformance_vanished_subscriber() {
             $crate::conformance::vanished_subscriber($make);
+        }
+        #[test]
+        fn conformance_several_publishers() {
+            $crate::conformance::several_publishers($make);
+        }
+        #[test]
+        fn conformance_vanished_publisher() {
+            $crate::conformance::vanished_publisher($make);
+        }
+        #[test]
+        fn conformance_raw_several_topics() {
+            $crate::conformance::raw_several_topics($make);
+        }
+        #[test]
+        fn conformance_lock_step_round_trip() {
+            $crate::conformance::lock_step_round_trip($make);
         }
         #[test]
         fn conformance_header_access() {

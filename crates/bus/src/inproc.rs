@@ -63,12 +63,21 @@ impl Bus for InProcBus {
 
     fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Self::Pub<M>, BusError> {
         self.lock().entry(topic.name).or_default();
-        Ok(InProcPublisher { bus: self.clone(), topic: topic.name, seq: 0, _m: Default::default() })
+        Ok(InProcPublisher {
+            bus: self.clone(),
+            topic: topic.name,
+            seq: 0,
+            _m: Default::default(),
+        })
     }
 
     fn subscriber<M: Message>(&self, topic: Topic<M>) -> Result<Self::Sub<M>, BusError> {
         let (tx, rx) = unbounded::<M>();
-        self.lock().entry(topic.name).or_default().typed.push(Box::new(tx));
+        self.lock()
+            .entry(topic.name)
+            .or_default()
+            .typed
+            .push(Box::new(tx));
         Ok(InProcSubscriber { rx })
     }
 
@@ -96,7 +105,13 @@ impl<M: Message> Publisher<M> for InProcPublisher<M> {
         if !entry.raw.is_empty() {
             let bytes = encode(&msg);
             let topic = self.topic;
-            entry.raw.retain(|tx| tx.send(RawSample { topic, bytes: bytes.clone() }).is_ok());
+            entry.raw.retain(|tx| {
+                tx.send(RawSample {
+                    topic,
+                    bytes: bytes.clone(),
+                })
+                .is_ok()
+            });
         }
         Ok(())
     }

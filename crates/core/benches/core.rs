@@ -12,8 +12,16 @@ use flatflow_core::trajectory::RefSample;
 use std::hint::black_box;
 
 const DT: f64 = 0.1;
-const LIMITS: Limits = Limits { max_tilt_rad: 0.35, max_vz_mps: 1.0, max_yaw_rate_radps: 1.75 };
-const MODEL: ModelParams = ModelParams { tau_z: 0.5, tau_phi: 0.28, tau_theta: 0.49 };
+const LIMITS: Limits = Limits {
+    max_tilt_rad: 0.35,
+    max_vz_mps: 1.0,
+    max_yaw_rate_radps: 1.75,
+};
+const MODEL: ModelParams = ModelParams {
+    tau_z: 0.5,
+    tau_phi: 0.28,
+    tau_theta: 0.49,
+};
 
 /// A circle of radius r and period T sampled from t0: aggressive enough (r = 2 m, T = 3 s)
 /// to push the tilt bounds.
@@ -43,11 +51,22 @@ fn bench_fmpc(c: &mut Criterion) {
             ("constrained_inactive", true, 0.5, 20.0),
             ("constrained_active", true, 2.0, 3.0),
         ] {
-            let cfg = FmpcConfig { horizon: h, constrained, ..Default::default() };
+            let cfg = FmpcConfig {
+                horizon: h,
+                constrained,
+                ..Default::default()
+            };
             let mut mpc = Fmpc::new(&cfg, &MODEL, &LIMITS, DT).expect("valid config");
             let window = circle_window(h + 1, r, period);
-            let z = FlatState { x: r - 0.3, y: 0.2, z: 1.4, ..Default::default() };
-            g.bench_with_input(BenchmarkId::new(name, h), &h, |b, _| b.iter(|| black_box(mpc.step(black_box(&z), &window))));
+            let z = FlatState {
+                x: r - 0.3,
+                y: 0.2,
+                z: 1.4,
+                ..Default::default()
+            };
+            g.bench_with_input(BenchmarkId::new(name, h), &h, |b, _| {
+                b.iter(|| black_box(mpc.step(black_box(&z), &window)))
+            });
         }
     }
     g.finish();
@@ -61,7 +80,11 @@ fn flight_ticks(cfg: &FmpcConfig, n: usize) -> Vec<(FlatState, Vec<RefSample>)> 
     let mut mpc = Fmpc::new(cfg, &MODEL, &LIMITS, DT).expect("valid config");
     let h = cfg.horizon;
     let full = circle_window(n + h + 1, 2.0, 3.0);
-    let mut s = State { pos: full[0].pos, vel: full[0].vel, ..Default::default() };
+    let mut s = State {
+        pos: full[0].pos,
+        vel: full[0].vel,
+        ..Default::default()
+    };
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
         let z = state_to_flat(&s);
@@ -75,7 +98,11 @@ fn flight_ticks(cfg: &FmpcConfig, n: usize) -> Vec<(FlatState, Vec<RefSample>)> 
                 s.pos[i] += dt * d.pos[i];
                 s.vel[i] += dt * d.vel[i];
             }
-            (s.phi, s.theta, s.psi) = (s.phi + dt * d.phi, s.theta + dt * d.theta, s.psi + dt * d.psi);
+            (s.phi, s.theta, s.psi) = (
+                s.phi + dt * d.phi,
+                s.theta + dt * d.theta,
+                s.psi + dt * d.psi,
+            );
         }
     }
     out
@@ -84,7 +111,11 @@ fn flight_ticks(cfg: &FmpcConfig, n: usize) -> Vec<(FlatState, Vec<RefSample>)> 
 fn bench_flight(c: &mut Criterion) {
     let mut g = c.benchmark_group("fmpc_tick_in_flight");
     for h in [20usize, 50, 100] {
-        let cfg = FmpcConfig { horizon: h, constrained: true, ..Default::default() };
+        let cfg = FmpcConfig {
+            horizon: h,
+            constrained: true,
+            ..Default::default()
+        };
         let ticks = flight_ticks(&cfg, 200);
         let mut mpc = Fmpc::new(&cfg, &MODEL, &LIMITS, DT).expect("valid config");
         let mut i = 0;
@@ -101,15 +132,24 @@ fn bench_flight(c: &mut Criterion) {
 
 /// The single-axis QP the CVXOPT comparison solves too (scripts/bench_cvxopt.py).
 fn bench_axis_qp(c: &mut Criterion) {
-    let spec = BoundSpec { tau: MODEL.tau_theta, state: Some(2), max: 9.81 * 0.35f64.tan() * 0.9 };
+    let spec = BoundSpec {
+        tau: MODEL.tau_theta,
+        state: Some(2),
+        max: 9.81 * 0.35f64.tan() * 0.9,
+    };
     let mut axis = AxisMpc::new(3, 20, DT, 10.0, 0.1, Some(spec), true).expect("axis");
     let (s0, refs) = axis_problem();
-    c.bench_function("axis_qp_clarabel_h20", |b| b.iter(|| black_box(axis.solve(black_box(&s0), &refs))));
+    c.bench_function("axis_qp_clarabel_h20", |b| {
+        b.iter(|| black_box(axis.solve(black_box(&s0), &refs)))
+    });
 }
 
 /// Initial state and reference of the exported single-axis QP.
 fn axis_problem() -> (Vec<f64>, Vec<f64>) {
-    let refs: Vec<f64> = circle_window(21, 2.0, 3.0)[1..].iter().map(|p| p.pos[0]).collect();
+    let refs: Vec<f64> = circle_window(21, 2.0, 3.0)[1..]
+        .iter()
+        .map(|p| p.pos[0])
+        .collect();
     (vec![1.7, 0.0, 0.0], refs)
 }
 

@@ -42,7 +42,12 @@ pub struct PdGains {
 
 impl Default for PdGains {
     fn default() -> Self {
-        Self { kp_xy: 1.0, kd_xy: 8.0, kp_z: 10.0, kp_yaw: 10.0 }
+        Self {
+            kp_xy: 1.0,
+            kd_xy: 8.0,
+            kp_z: 10.0,
+            kp_yaw: 10.0,
+        }
     }
 }
 
@@ -84,14 +89,24 @@ impl FmpcConfig {
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let h = self.horizon as f64;
-        check("fmpc.horizon", h, (1.0..=127.0).contains(&h), "must be in [1, 127]")?;
+        check(
+            "fmpc.horizon",
+            h,
+            (1.0..=127.0).contains(&h),
+            "must be in [1, 127]",
+        )?;
         for v in self.q {
             check("fmpc.q", v, v >= 0.0, "must be >= 0")?;
         }
         for v in self.r {
             check("fmpc.r", v, v > 0.0, "must be > 0 (R positive definite)")?;
         }
-        check("fmpc.limit_margin", self.limit_margin, self.limit_margin > 0.0 && self.limit_margin <= 1.0, "must be in (0, 1]")
+        check(
+            "fmpc.limit_margin",
+            self.limit_margin,
+            self.limit_margin > 0.0 && self.limit_margin <= 1.0,
+            "must be in (0, 1]",
+        )
     }
 }
 
@@ -142,10 +157,25 @@ impl RunConfig {
         self.model.validate()?;
         self.controller.fmpc.validate()?;
         let r = self.controller.rate_hz;
-        check("controller.rate_hz", r, r > 0.0 && r <= self.vehicle.measurement_hz, "must be in (0, measurement_hz]")?;
+        check(
+            "controller.rate_hz",
+            r,
+            r > 0.0 && r <= self.vehicle.measurement_hz,
+            "must be in (0, measurement_hz]",
+        )?;
         let ratio = self.vehicle.measurement_hz / r;
-        check("controller.rate_hz", r, (ratio - ratio.round()).abs() < 1e-9, "measurement_hz must be a whole multiple of it")?;
-        check("settle_s", self.settle_s, (0.0..=60.0).contains(&self.settle_s), "must be in [0, 60] s")
+        check(
+            "controller.rate_hz",
+            r,
+            (ratio - ratio.round()).abs() < 1e-9,
+            "measurement_hz must be a whole multiple of it",
+        )?;
+        check(
+            "settle_s",
+            self.settle_s,
+            (0.0..=60.0).contains(&self.settle_s),
+            "must be in [0, 60] s",
+        )
     }
 
     /// Serializes to TOML (what bags store).

@@ -57,7 +57,9 @@ struct DelayLine<T: Copy> {
 
 impl<T: Copy> DelayLine<T> {
     fn new(len: usize, init: T) -> Self {
-        Self { buf: std::iter::repeat_n(init, len).collect() }
+        Self {
+            buf: std::iter::repeat_n(init, len).collect(),
+        }
     }
     fn push_pop(&mut self, v: T) -> T {
         self.buf.push_back(v);
@@ -78,7 +80,11 @@ struct Wind {
 impl Wind {
     fn new(p: &VehicleParams, dt: f64, seed: u64) -> Self {
         let w = &p.wind;
-        let decay = if w.gust_tau_s > 0.0 { (-dt / w.gust_tau_s).exp() } else { 0.0 };
+        let decay = if w.gust_tau_s > 0.0 {
+            (-dt / w.gust_tau_s).exp()
+        } else {
+            0.0
+        };
         Self {
             steady: w.steady_mps,
             gust: [0.0; 3],
@@ -123,7 +129,11 @@ impl Vehicle {
         Self {
             p: p.clone(),
             dt,
-            state: VehicleState { pos, att: [0.0, 0.0, yaw], ..Default::default() },
+            state: VehicleState {
+                pos,
+                att: [0.0, 0.0, yaw],
+                ..Default::default()
+            },
             att_delay: DelayLine::new(steps(p.att_delay_s), [0.0; 3]),
             vz_delay: DelayLine::new(steps(p.vz_delay_s), 0.0),
             applied: [0.0; 4],
@@ -151,13 +161,18 @@ impl Vehicle {
             u.zd_cmd.clamp(-l.max_vz_mps, l.max_vz_mps),
             u.phi_cmd.clamp(-l.max_tilt_rad, l.max_tilt_rad),
             u.theta_cmd.clamp(-l.max_tilt_rad, l.max_tilt_rad),
-            u.psid_cmd.clamp(-l.max_yaw_rate_radps, l.max_yaw_rate_radps),
+            u.psid_cmd
+                .clamp(-l.max_yaw_rate_radps, l.max_yaw_rate_radps),
         ]
     }
 
     /// Advances one physics step under command `u` (non-finite commands are treated as hover).
     pub fn step(&mut self, u: &Input) {
-        let u = if u.as_array().iter().all(|v| v.is_finite()) { *u } else { Input::default() };
+        let u = if u.as_array().iter().all(|v| v.is_finite()) {
+            *u
+        } else {
+            Input::default()
+        };
         let s = self.saturate(&u);
         let [phi_c, theta_c, psid_c] = self.att_delay.push_pop([s[1], s[2], s[3]]);
         let zd_c = self.vz_delay.push_pop(s[0]);
@@ -203,7 +218,12 @@ impl Vehicle {
     /// The truth now.
     pub fn truth(&self) -> Truth {
         let d = self.derivative(&self.state);
-        Truth { state: self.state, acc: d.vel, wind: self.wind_now, cmd_applied: self.applied }
+        Truth {
+            state: self.state,
+            acc: d.vel,
+            wind: self.wind_now,
+            cmd_applied: self.applied,
+        }
     }
 
     /// A noisy measurement of the current state.
@@ -216,7 +236,11 @@ impl Vehicle {
             })
         };
         let s = self.state;
-        Measured { pos: noisy(s.pos, n.pos_m), vel: noisy(s.vel, n.vel_mps), att: noisy(s.att, n.att_rad) }
+        Measured {
+            pos: noisy(s.pos, n.pos_m),
+            vel: noisy(s.vel, n.vel_mps),
+            att: noisy(s.att, n.att_rad),
+        }
     }
 }
 
@@ -248,8 +272,16 @@ pub(crate) mod tests {
             vz_zeta: 0.7,
             vz_delay_s: 0.1,
             drag_per_s: [0.25, 0.25, 0.1],
-            limits: Limits { max_tilt_rad: 0.35, max_vz_mps: 1.0, max_yaw_rate_radps: 1.75 },
-            noise: NoiseParams { pos_m: 0.0, vel_mps: 0.0, att_rad: 0.0 },
+            limits: Limits {
+                max_tilt_rad: 0.35,
+                max_vz_mps: 1.0,
+                max_yaw_rate_radps: 1.75,
+            },
+            noise: NoiseParams {
+                pos_m: 0.0,
+                vel_mps: 0.0,
+                att_rad: 0.0,
+            },
             wind: WindParams::default(),
         }
     }
@@ -266,7 +298,10 @@ pub(crate) mod tests {
     #[test]
     fn pitch_step_settles_at_gain_times_command_after_delay() {
         let mut v = Vehicle::new(&params(), [0.0; 3], 0.0, 1);
-        let u = Input { theta_cmd: 0.1, ..Default::default() };
+        let u = Input {
+            theta_cmd: 0.1,
+            ..Default::default()
+        };
         for _ in 0..10 {
             v.step(&u); // 0.05 s: still inside the delay
         }
@@ -275,22 +310,36 @@ pub(crate) mod tests {
             v.step(&u);
         }
         assert!((v.truth().state.att[1] - 0.09).abs() < 1e-6);
-        assert!(v.truth().state.vel[0] > 0.0, "positive pitch accelerates along +x");
+        assert!(
+            v.truth().state.vel[0] > 0.0,
+            "positive pitch accelerates along +x"
+        );
     }
 
     #[test]
     fn commands_saturate_and_nan_means_hover() {
         let mut v = Vehicle::new(&params(), [0.0; 3], 0.0, 1);
-        let big = Input { zd_cmd: 9.0, phi_cmd: -2.0, theta_cmd: 2.0, psid_cmd: 9.0 };
+        let big = Input {
+            zd_cmd: 9.0,
+            phi_cmd: -2.0,
+            theta_cmd: 2.0,
+            psid_cmd: 9.0,
+        };
         assert_eq!(v.saturate(&big), [1.0, -0.35, 0.35, 1.75]);
-        v.step(&Input { phi_cmd: f64::NAN, ..Default::default() });
+        v.step(&Input {
+            phi_cmd: f64::NAN,
+            ..Default::default()
+        });
         assert!(v.truth().state.att.iter().all(|a| a.is_finite()));
     }
 
     #[test]
     fn vertical_response_is_second_order_with_delay() {
         let mut v = Vehicle::new(&params(), [0.0; 3], 0.0, 1);
-        let u = Input { zd_cmd: 0.5, ..Default::default() };
+        let u = Input {
+            zd_cmd: 0.5,
+            ..Default::default()
+        };
         for _ in 0..20 {
             v.step(&u);
         }
@@ -298,7 +347,10 @@ pub(crate) mod tests {
         v.step(&u);
         v.step(&u);
         let early = v.truth().state.vel[2];
-        assert!(early > 0.0 && early < 1e-3, "second order starts with zero slope: {early}");
+        assert!(
+            early > 0.0 && early < 1e-3,
+            "second order starts with zero slope: {early}"
+        );
         for _ in 0..2000 {
             v.step(&u);
         }
@@ -310,11 +362,24 @@ pub(crate) mod tests {
     #[test]
     fn same_seed_same_noise() {
         let mut p = params();
-        p.noise = NoiseParams { pos_m: 0.01, vel_mps: 0.02, att_rad: 0.005 };
-        p.wind = WindParams { steady_mps: [1.0, 0.0, 0.0], gust_std_mps: 0.5, gust_tau_s: 2.0 };
+        p.noise = NoiseParams {
+            pos_m: 0.01,
+            vel_mps: 0.02,
+            att_rad: 0.005,
+        };
+        p.wind = WindParams {
+            steady_mps: [1.0, 0.0, 0.0],
+            gust_std_mps: 0.5,
+            gust_tau_s: 2.0,
+        };
         let run = |seed| {
             let mut v = Vehicle::new(&p, [0.0; 3], 0.0, seed);
-            (0..100).map(|_| { v.step(&Input::default()); v.measure().pos[0] }).collect::<Vec<_>>()
+            (0..100)
+                .map(|_| {
+                    v.step(&Input::default());
+                    v.measure().pos[0]
+                })
+                .collect::<Vec<_>>()
         };
         assert_eq!(run(7), run(7));
         assert_ne!(run(7), run(8));

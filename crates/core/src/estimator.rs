@@ -25,7 +25,11 @@ pub struct EstimatorTuning {
 impl EstimatorTuning {
     /// Tuning for a vehicle with this measurement noise.
     pub fn for_noise(noise: NoiseParams) -> Self {
-        Self { noise, accel_sd: 1.0, att_rate_sd: 2.0 }
+        Self {
+            noise,
+            accel_sd: 1.0,
+            att_rate_sd: 2.0,
+        }
     }
 }
 
@@ -37,7 +41,10 @@ struct AxisKf {
 
 impl AxisKf {
     fn new(pos: f64, vel: f64, r: &Matrix2<f64>) -> Self {
-        Self { x: Vector2::new(pos, vel), p: *r }
+        Self {
+            x: Vector2::new(pos, vel),
+            p: *r,
+        }
     }
 
     /// Predict with known acceleration `a` over `dt`, then update with measured (p, v).
@@ -71,8 +78,19 @@ impl Estimator {
     /// A new estimator; it initializes on the first measurement.
     pub fn new(tuning: EstimatorTuning) -> Self {
         let n = tuning.noise;
-        let r = Matrix2::new(n.pos_m.powi(2).max(1e-12), 0.0, 0.0, n.vel_mps.powi(2).max(1e-12));
-        Self { tuning, axes: None, att: [0.0; 3], att_var: 0.0, r }
+        let r = Matrix2::new(
+            n.pos_m.powi(2).max(1e-12),
+            0.0,
+            0.0,
+            n.vel_mps.powi(2).max(1e-12),
+        );
+        Self {
+            tuning,
+            axes: None,
+            att: [0.0; 3],
+            att_var: 0.0,
+            r,
+        }
     }
 
     /// Folds in a measurement taken `dt` after the previous one; returns the state estimate.
@@ -80,7 +98,9 @@ impl Estimator {
         let Some(axes) = self.axes.as_mut() else {
             self.att = m.att;
             self.att_var = self.tuning.noise.att_rad.powi(2);
-            self.axes = Some(std::array::from_fn(|i| AxisKf::new(m.pos[i], m.vel[i], &self.r)));
+            self.axes = Some(std::array::from_fn(|i| {
+                AxisKf::new(m.pos[i], m.vel[i], &self.r)
+            }));
             return self.state();
         };
         // Acceleration implied by the attitude before this update: the known input of the model.
@@ -98,17 +118,23 @@ impl Estimator {
         let r = self.tuning.noise.att_rad.powi(2).max(1e-12);
         let p = self.att_var + q;
         let k = p / (p + r);
-        for i in 0..3 {
+        for (i, (est, meas)) in self.att.iter_mut().zip(att).enumerate() {
             // Yaw innovation wrapped so that crossing +-pi does not jump.
-            let innov = if i == 2 { wrap_angle(att[i] - self.att[i]) } else { att[i] - self.att[i] };
-            self.att[i] += k * innov;
+            let innov = if i == 2 {
+                wrap_angle(meas - *est)
+            } else {
+                meas - *est
+            };
+            *est += k * innov;
         }
         self.att_var = (1.0 - k) * p;
     }
 
     /// Current state estimate (zero before the first measurement).
     pub fn state(&self) -> State {
-        let Some(axes) = &self.axes else { return State::default() };
+        let Some(axes) = &self.axes else {
+            return State::default();
+        };
         State {
             pos: std::array::from_fn(|i| axes[i].x[0]),
             vel: std::array::from_fn(|i| axes[i].x[1]),
@@ -127,7 +153,11 @@ impl Estimator {
 /// Wraps an angle to (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
     let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w == -PI { PI } else { w }
+    if w == -PI {
+        PI
+    } else {
+        w
+    }
 }
 
 #[cfg(test)]
@@ -139,12 +169,20 @@ mod tests {
     #[test]
     fn converges_on_noisy_data_better_than_raw_measurements() {
         let mut p = crate::dynamics::tests::params();
-        p.noise = NoiseParams { pos_m: 0.02, vel_mps: 0.05, att_rad: 0.01 };
+        p.noise = NoiseParams {
+            pos_m: 0.02,
+            vel_mps: 0.05,
+            att_rad: 0.01,
+        };
         let mut v = Vehicle::new(&p, [0.0, 0.0, 1.0], 0.0, 3);
         let mut est = Estimator::new(EstimatorTuning::for_noise(p.noise));
         let (mut err_est, mut err_raw, mut n) = (0.0, 0.0, 0.0);
         for k in 0..3000 {
-            let u = Input { theta_cmd: 0.1 * (k as f64 * 0.005).sin(), phi_cmd: 0.05, ..Default::default() };
+            let u = Input {
+                theta_cmd: 0.1 * (k as f64 * 0.005).sin(),
+                phi_cmd: 0.05,
+                ..Default::default()
+            };
             v.step(&u);
             v.step(&u);
             let m = v.measure();
@@ -157,17 +195,31 @@ mod tests {
             }
         }
         let (rms_est, rms_raw) = ((err_est / n).sqrt(), (err_raw / n).sqrt());
-        assert!(rms_est < 0.7 * rms_raw, "estimate {rms_est} vs raw {rms_raw}");
+        assert!(
+            rms_est < 0.7 * rms_raw,
+            "estimate {rms_est} vs raw {rms_raw}"
+        );
     }
 
     #[test]
     fn wraps_yaw_across_pi() {
         assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
         assert!((wrap_angle(-0.5) + 0.5).abs() < 1e-12);
-        let mut est = Estimator::new(EstimatorTuning::for_noise(NoiseParams { pos_m: 0.01, vel_mps: 0.01, att_rad: 0.01 }));
-        let m = |yaw: f64| Measured { att: [0.0, 0.0, yaw], ..Default::default() };
+        let mut est = Estimator::new(EstimatorTuning::for_noise(NoiseParams {
+            pos_m: 0.01,
+            vel_mps: 0.01,
+            att_rad: 0.01,
+        }));
+        let m = |yaw: f64| Measured {
+            att: [0.0, 0.0, yaw],
+            ..Default::default()
+        };
         est.update(&m(PI - 0.01), 0.01);
         est.update(&m(-PI + 0.01), 0.01);
-        assert!(est.state().psi.abs() > 3.0, "no jump through zero: {}", est.state().psi);
+        assert!(
+            est.state().psi.abs() > 3.0,
+            "no jump through zero: {}",
+            est.state().psi
+        );
     }
 }

@@ -114,7 +114,7 @@ pub fn attitude_of(xdd: f64, ydd: f64, psi: f64, zdd: f64) -> (f64, f64) {
     let alpha = (cp * xdd + sp * ydd) / gz;
     let beta = (sp * xdd - cp * ydd) / gz;
     let theta = alpha.atan();
-    (( beta * theta.cos()).atan(), theta)
+    ((beta * theta.cos()).atan(), theta)
 }
 
 /// State from the flat state (eq. 7 with zdd = 0): the inverse of [`state_to_flat`].
@@ -166,7 +166,11 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    const M: ModelParams = ModelParams { tau_z: 0.7, tau_phi: 0.4, tau_theta: 0.5 };
+    const M: ModelParams = ModelParams {
+        tau_z: 0.7,
+        tau_phi: 0.4,
+        tau_theta: 0.5,
+    };
 
     fn state() -> impl Strategy<Value = State> {
         (
@@ -176,7 +180,13 @@ mod tests {
             -0.6..0.6f64,
             -3.1..3.1f64,
         )
-            .prop_map(|(pos, vel, phi, theta, psi)| State { pos, vel, phi, theta, psi })
+            .prop_map(|(pos, vel, phi, theta, psi)| State {
+                pos,
+                vel,
+                phi,
+                theta,
+                psi,
+            })
     }
 
     proptest! {
@@ -216,7 +226,11 @@ mod tests {
 
     #[test]
     fn hover_maps_to_level_attitude() {
-        let u = inverse_input_map(&FlatState::default(), &FlatInput::default(), &ModelParams::PAPER);
+        let u = inverse_input_map(
+            &FlatState::default(),
+            &FlatInput::default(),
+            &ModelParams::PAPER,
+        );
         assert_eq!(u, Input::default());
     }
 }

@@ -22,7 +22,7 @@ use clarabel::solver::{
 use nalgebra::{DMatrix, DVector};
 
 mod axis;
-pub use axis::{AxisMpc, AxisOutcome, AxisSolution, BoundSpec};
+pub use axis::{AxisMpc, AxisOutcome, AxisSolution, BoundSpec, QpData};
 
 /// Why an FMPC could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -95,27 +95,81 @@ const AXIS_NAMES: [&str; 4] = ["x", "y", "z", "yaw"];
 
 impl Fmpc {
     /// Builds the four axis QPs for control period `dt`.
-    pub fn new(cfg: &FmpcConfig, model: &ModelParams, limits: &Limits, dt: f64) -> Result<Self, FmpcError> {
+    pub fn new(
+        cfg: &FmpcConfig,
+        model: &ModelParams,
+        limits: &Limits,
+        dt: f64,
+    ) -> Result<Self, FmpcError> {
         cfg.validate()?;
         model.validate()?;
         let m = cfg.limit_margin;
         let tilt = G * limits.max_tilt_rad.tan() * m;
         // x (in the yaw-aligned frame) is pitch, y is roll.
         let specs = [
-            (3, BoundSpec { tau: model.tau_theta, state: Some(2), max: tilt }),
-            (3, BoundSpec { tau: model.tau_phi, state: Some(2), max: tilt }),
-            (2, BoundSpec { tau: model.tau_z, state: Some(1), max: limits.max_vz_mps * m }),
-            (1, BoundSpec { tau: 1.0, state: None, max: limits.max_yaw_rate_radps * m }),
+            (
+                3,
+                BoundSpec {
+                    tau: model.tau_theta,
+                    state: Some(2),
+                    max: tilt,
+                },
+            ),
+            (
+                3,
+                BoundSpec {
+                    tau: model.tau_phi,
+                    state: Some(2),
+                    max: tilt,
+                },
+            ),
+            (
+                2,
+                BoundSpec {
+                    tau: model.tau_z,
+                    state: Some(1),
+                    max: limits.max_vz_mps * m,
+                },
+            ),
+            (
+                1,
+                BoundSpec {
+                    tau: 1.0,
+                    state: None,
+                    max: limits.max_yaw_rate_radps * m,
+                },
+            ),
         ];
         let mut axes = Vec::with_capacity(4);
         for (i, (order, bound)) in specs.into_iter().enumerate() {
             let bound = cfg.constrained.then_some(bound);
-            let axis = AxisMpc::new(order, cfg.horizon, dt, cfg.q[i], cfg.r[i], bound, cfg.always_solve)
-                .map_err(|why| FmpcError::Setup { axis: AXIS_NAMES[i], why })?;
+            let axis = AxisMpc::new(
+                order,
+                cfg.horizon,
+                dt,
+                cfg.q[i],
+                cfg.r[i],
+                bound,
+                cfg.always_solve,
+            )
+            .map_err(|why| FmpcError::Setup {
+                axis: AXIS_NAMES[i],
+                why,
+            })?;
             axes.push(axis);
         }
-        let axes: [AxisMpc; 4] = axes.try_into().unwrap_or_else(|_| unreachable!("four axes"));
-        Ok(Self { cfg: *cfg, model: *model, dt, axes, plan: Vec::new(), ticks_since_plan: 0, fallback_count: 0 })
+        let axes: [AxisMpc; 4] = axes
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("four axes"));
+        Ok(Self {
+            cfg: *cfg,
+            model: *model,
+            dt,
+            axes,
+            plan: Vec::new(),
+            ticks_since_plan: 0,
+            fallback_count: 0,
+        })
     }
 
     /// Control period, s.
@@ -148,7 +202,10 @@ impl Fmpc {
         let (xd0, yd0) = rot(z.xd, z.yd);
         let (xdd0, ydd0) = rot(z.xdd, z.ydd);
         let h = self.cfg.horizon;
-        let refs: Vec<(f64, f64)> = window[1..=h].iter().map(|p| rot(p.pos[0], p.pos[1])).collect();
+        let refs: Vec<(f64, f64)> = window[1..=h]
+            .iter()
+            .map(|p| rot(p.pos[0], p.pos[1]))
+            .collect();
         let rx: Vec<f64> = refs.iter().map(|r| r.0).collect();
         let ry: Vec<f64> = refs.iter().map(|r| r.1).collect();
         let rz: Vec<f64> = window[1..=h].iter().map(|p| p.pos[2]).collect();
@@ -169,14 +226,31 @@ impl Fmpc {
         self.plan = world_plan(&sols, psi0, h);
         self.ticks_since_plan = 0;
         let (z_op, v_op) = self.plan[0];
-        let solved = sols.iter().filter(|s| matches!(s.outcome, AxisOutcome::Solved | AxisOutcome::ReducedAccuracy)).count() as u32;
-        let warm = sols.iter().filter(|s| s.outcome == AxisOutcome::ActiveSet).count() as u32;
-        let reduced = sols.iter().any(|s| s.outcome == AxisOutcome::ReducedAccuracy);
+        let solved = sols
+            .iter()
+            .filter(|s| {
+                matches!(
+                    s.outcome,
+                    AxisOutcome::Solved | AxisOutcome::ReducedAccuracy
+                )
+            })
+            .count() as u32;
+        let warm = sols
+            .iter()
+            .filter(|s| s.outcome == AxisOutcome::ActiveSet)
+            .count() as u32;
+        let reduced = sols
+            .iter()
+            .any(|s| s.outcome == AxisOutcome::ReducedAccuracy);
         FmpcStep {
             input: inverse_input_map(&z_op, &v_op, &self.model),
             z_op,
             v_op,
-            outcome: Outcome::Optimal { solved, warm, reduced_accuracy: reduced },
+            outcome: Outcome::Optimal {
+                solved,
+                warm,
+                reduced_accuracy: reduced,
+            },
             iterations: sols.iter().map(|s| s.iterations).sum(),
             active_bounds: sols.iter().map(|s| s.active_bounds).sum(),
             cost: sols.iter().map(|s| s.cost).sum(),
@@ -192,12 +266,31 @@ impl Fmpc {
         let within = j <= self.cfg.fallback_ticks as usize && j < self.plan.len();
         let (input, z_op, v_op, outcome) = if within {
             let (z, v) = self.plan[j];
-            (inverse_input_map(&z, &v, &self.model), z, v, Outcome::ShiftedPlan)
+            (
+                inverse_input_map(&z, &v, &self.model),
+                z,
+                v,
+                Outcome::ShiftedPlan,
+            )
         } else {
-            (Input::default(), FlatState::default(), FlatInput::default(), Outcome::Hover)
+            (
+                Input::default(),
+                FlatState::default(),
+                FlatInput::default(),
+                Outcome::Hover,
+            )
         };
-        FmpcStep { input, z_op, v_op, outcome, iterations, active_bounds: 0, cost: f64::NAN, fallback_count: self.fallback_count }
-            .with_finite_cost()
+        FmpcStep {
+            input,
+            z_op,
+            v_op,
+            outcome,
+            iterations,
+            active_bounds: 0,
+            cost: f64::NAN,
+            fallback_count: self.fallback_count,
+        }
+        .with_finite_cost()
     }
 }
 
@@ -211,7 +304,9 @@ impl FmpcStep {
 }
 
 fn flat_is_finite(z: &FlatState) -> bool {
-    [z.x, z.xd, z.xdd, z.y, z.yd, z.ydd, z.z, z.zd, z.psi].iter().all(|v| v.is_finite())
+    [z.x, z.xd, z.xdd, z.y, z.yd, z.ydd, z.z, z.zd, z.psi]
+        .iter()
+        .all(|v| v.is_finite())
 }
 
 /// Rotates the per-axis plans back to the world frame: (z_{k+1}, v_k) for k < h.
@@ -220,13 +315,33 @@ fn world_plan(sols: &[AxisSolution], psi0: f64, h: usize) -> Vec<(FlatState, Fla
     let back = |x: f64, y: f64| (c * x - s * y, s * x + c * y);
     (0..h)
         .map(|k| {
-            let (sx, sy, sz, sw) = (&sols[0].states[k], &sols[1].states[k], &sols[2].states[k], &sols[3].states[k]);
+            let (sx, sy, sz, sw) = (
+                &sols[0].states[k],
+                &sols[1].states[k],
+                &sols[2].states[k],
+                &sols[3].states[k],
+            );
             let (x, y) = back(sx[0], sy[0]);
             let (xd, yd) = back(sx[1], sy[1]);
             let (xdd, ydd) = back(sx[2], sy[2]);
             let (xddd, yddd) = back(sols[0].inputs[k], sols[1].inputs[k]);
-            let z = FlatState { x, xd, xdd, y, yd, ydd, z: sz[0], zd: sz[1], psi: sw[0] };
-            let v = FlatInput { xddd, yddd, zdd: sols[2].inputs[k], psid: sols[3].inputs[k] };
+            let z = FlatState {
+                x,
+                xd,
+                xdd,
+                y,
+                yd,
+                ydd,
+                z: sz[0],
+                zd: sz[1],
+                psi: sw[0],
+            };
+            let v = FlatInput {
+                xddd,
+                yddd,
+                zdd: sols[2].inputs[k],
+                psid: sols[3].inputs[k],
+            };
             (z, v)
         })
         .collect()
@@ -236,7 +351,13 @@ fn world_plan(sols: &[AxisSolution], psi0: f64, h: usize) -> Vec<(FlatState, Fla
 /// A_ij = dt^(j-i) / (j-i)!, B_i = dt^(order-i) / (order-i)!.
 pub fn chain_zoh(order: usize, dt: f64) -> (DMatrix<f64>, DVector<f64>) {
     let fact = |k: usize| (1..=k).product::<usize>() as f64;
-    let a = DMatrix::from_fn(order, order, |i, j| if j >= i { dt.powi((j - i) as i32) / fact(j - i) } else { 0.0 });
+    let a = DMatrix::from_fn(order, order, |i, j| {
+        if j >= i {
+            dt.powi((j - i) as i32) / fact(j - i)
+        } else {
+            0.0
+        }
+    });
     let b = DVector::from_fn(order, |i, _| dt.powi((order - i) as i32) / fact(order - i));
     (a, b)
 }

@@ -50,14 +50,22 @@ pub fn load_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Confi
 }
 
 /// Parses TOML text into `T`; `origin` names the source in errors.
-pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, origin: &str) -> Result<T, ConfigError> {
+pub fn parse_toml<T: serde::de::DeserializeOwned>(
+    text: &str,
+    origin: &str,
+) -> Result<T, ConfigError> {
     toml::from_str(text).map_err(|e| ConfigError::Parse {
         path: origin.to_string(),
         message: e.to_string(),
     })
 }
 
-pub(crate) fn check(field: &'static str, value: f64, ok: bool, why: &'static str) -> Result<(), ConfigError> {
+pub(crate) fn check(
+    field: &'static str,
+    value: f64,
+    ok: bool,
+    why: &'static str,
+) -> Result<(), ConfigError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
@@ -80,9 +88,24 @@ pub struct Limits {
 impl Limits {
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check("limits.max_tilt_rad", self.max_tilt_rad, self.max_tilt_rad > 0.0 && self.max_tilt_rad < 1.2, "must be in (0, 1.2) rad")?;
-        check("limits.max_vz_mps", self.max_vz_mps, self.max_vz_mps > 0.0, "must be > 0")?;
-        check("limits.max_yaw_rate_radps", self.max_yaw_rate_radps, self.max_yaw_rate_radps > 0.0, "must be > 0")
+        check(
+            "limits.max_tilt_rad",
+            self.max_tilt_rad,
+            self.max_tilt_rad > 0.0 && self.max_tilt_rad < 1.2,
+            "must be in (0, 1.2) rad",
+        )?;
+        check(
+            "limits.max_vz_mps",
+            self.max_vz_mps,
+            self.max_vz_mps > 0.0,
+            "must be > 0",
+        )?;
+        check(
+            "limits.max_yaw_rate_radps",
+            self.max_yaw_rate_radps,
+            self.max_yaw_rate_radps > 0.0,
+            "must be > 0",
+        )
     }
 }
 
@@ -101,13 +124,32 @@ pub struct ModelParams {
 
 impl ModelParams {
     /// The paper's identified values (Section 5.1).
-    pub const PAPER: ModelParams = ModelParams { tau_z: 1.0, tau_phi: 2.4, tau_theta: 2.4 };
+    pub const PAPER: ModelParams = ModelParams {
+        tau_z: 1.0,
+        tau_phi: 2.4,
+        tau_theta: 2.4,
+    };
 
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check("model.tau_z", self.tau_z, self.tau_z > 0.0 && self.tau_z < 10.0, "must be in (0, 10) s")?;
-        check("model.tau_phi", self.tau_phi, self.tau_phi > 0.0 && self.tau_phi < 10.0, "must be in (0, 10) s")?;
-        check("model.tau_theta", self.tau_theta, self.tau_theta > 0.0 && self.tau_theta < 10.0, "must be in (0, 10) s")
+        check(
+            "model.tau_z",
+            self.tau_z,
+            self.tau_z > 0.0 && self.tau_z < 10.0,
+            "must be in (0, 10) s",
+        )?;
+        check(
+            "model.tau_phi",
+            self.tau_phi,
+            self.tau_phi > 0.0 && self.tau_phi < 10.0,
+            "must be in (0, 10) s",
+        )?;
+        check(
+            "model.tau_theta",
+            self.tau_theta,
+            self.tau_theta > 0.0 && self.tau_theta < 10.0,
+            "must be in (0, 10) s",
+        )
     }
 }
 
@@ -174,34 +216,92 @@ pub struct VehicleParams {
 impl VehicleParams {
     /// Checks ranges and consistency.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check("vehicle.physics_hz", self.physics_hz, self.physics_hz >= 200.0 && self.physics_hz <= 10_000.0, "must be in [200, 10000] Hz")?;
-        check("vehicle.measurement_hz", self.measurement_hz, self.measurement_hz > 0.0 && self.measurement_hz <= self.physics_hz, "must be in (0, physics_hz]")?;
+        check(
+            "vehicle.physics_hz",
+            self.physics_hz,
+            self.physics_hz >= 200.0 && self.physics_hz <= 10_000.0,
+            "must be in [200, 10000] Hz",
+        )?;
+        check(
+            "vehicle.measurement_hz",
+            self.measurement_hz,
+            self.measurement_hz > 0.0 && self.measurement_hz <= self.physics_hz,
+            "must be in (0, physics_hz]",
+        )?;
         let ratio = self.physics_hz / self.measurement_hz;
-        check("vehicle.measurement_hz", self.measurement_hz, (ratio - ratio.round()).abs() < 1e-9, "physics_hz must be a whole multiple of it")?;
-        for (f, v) in [("vehicle.tau_phi", self.tau_phi), ("vehicle.tau_theta", self.tau_theta)] {
+        check(
+            "vehicle.measurement_hz",
+            self.measurement_hz,
+            (ratio - ratio.round()).abs() < 1e-9,
+            "physics_hz must be a whole multiple of it",
+        )?;
+        for (f, v) in [
+            ("vehicle.tau_phi", self.tau_phi),
+            ("vehicle.tau_theta", self.tau_theta),
+        ] {
             check(f, v, v > 0.0 && v < 10.0, "must be in (0, 10) s")?;
         }
-        for (f, v) in [("vehicle.k_phi", self.k_phi), ("vehicle.k_theta", self.k_theta)] {
+        for (f, v) in [
+            ("vehicle.k_phi", self.k_phi),
+            ("vehicle.k_theta", self.k_theta),
+        ] {
             check(f, v, v > 0.2 && v < 5.0, "must be in (0.2, 5)")?;
         }
-        for (f, v) in [("vehicle.att_delay_s", self.att_delay_s), ("vehicle.vz_delay_s", self.vz_delay_s)] {
+        for (f, v) in [
+            ("vehicle.att_delay_s", self.att_delay_s),
+            ("vehicle.vz_delay_s", self.vz_delay_s),
+        ] {
             check(f, v, (0.0..=1.0).contains(&v), "must be in [0, 1] s")?;
         }
-        check("vehicle.vz_wn_radps", self.vz_wn_radps, self.vz_wn_radps > 0.0 && self.vz_wn_radps < 100.0, "must be in (0, 100) rad/s")?;
-        check("vehicle.vz_zeta", self.vz_zeta, self.vz_zeta > 0.0 && self.vz_zeta < 5.0, "must be in (0, 5)")?;
+        check(
+            "vehicle.vz_wn_radps",
+            self.vz_wn_radps,
+            self.vz_wn_radps > 0.0 && self.vz_wn_radps < 100.0,
+            "must be in (0, 100) rad/s",
+        )?;
+        check(
+            "vehicle.vz_zeta",
+            self.vz_zeta,
+            self.vz_zeta > 0.0 && self.vz_zeta < 5.0,
+            "must be in (0, 5)",
+        )?;
         for v in self.drag_per_s {
-            check("vehicle.drag_per_s", v, (0.0..5.0).contains(&v), "must be in [0, 5) 1/s")?;
+            check(
+                "vehicle.drag_per_s",
+                v,
+                (0.0..5.0).contains(&v),
+                "must be in [0, 5) 1/s",
+            )?;
         }
         self.limits.validate()?;
-        for (f, v) in [("vehicle.noise.pos_m", self.noise.pos_m), ("vehicle.noise.vel_mps", self.noise.vel_mps), ("vehicle.noise.att_rad", self.noise.att_rad)] {
+        for (f, v) in [
+            ("vehicle.noise.pos_m", self.noise.pos_m),
+            ("vehicle.noise.vel_mps", self.noise.vel_mps),
+            ("vehicle.noise.att_rad", self.noise.att_rad),
+        ] {
             check(f, v, (0.0..1.0).contains(&v), "must be in [0, 1)")?;
         }
         for v in self.wind.steady_mps {
-            check("vehicle.wind.steady_mps", v, v.abs() < 20.0, "must be below 20 m/s")?;
+            check(
+                "vehicle.wind.steady_mps",
+                v,
+                v.abs() < 20.0,
+                "must be below 20 m/s",
+            )?;
         }
-        check("vehicle.wind.gust_std_mps", self.wind.gust_std_mps, (0.0..10.0).contains(&self.wind.gust_std_mps), "must be in [0, 10) m/s")?;
+        check(
+            "vehicle.wind.gust_std_mps",
+            self.wind.gust_std_mps,
+            (0.0..10.0).contains(&self.wind.gust_std_mps),
+            "must be in [0, 10) m/s",
+        )?;
         if self.wind.gust_std_mps > 0.0 {
-            check("vehicle.wind.gust_tau_s", self.wind.gust_tau_s, self.wind.gust_tau_s > 0.0, "must be > 0 when gusts are on")?;
+            check(
+                "vehicle.wind.gust_tau_s",
+                self.wind.gust_tau_s,
+                self.wind.gust_tau_s > 0.0,
+                "must be > 0 when gusts are on",
+            )?;
         }
         Ok(())
     }

@@ -34,7 +34,11 @@ impl Pd {
             theta_cmd: theta,
             psid_cmd: r.yaw_rate + g.kp_yaw * wrap_angle(r.yaw - z.psi),
         };
-        if u.as_array().iter().all(|v| v.is_finite()) { u } else { Input::default() }
+        if u.as_array().iter().all(|v| v.is_finite()) {
+            u
+        } else {
+            Input::default()
+        }
     }
 }
 
@@ -46,8 +50,21 @@ mod tests {
     #[test]
     fn on_reference_it_feeds_the_reference_acceleration_forward() {
         let pd = Pd::new(PdGains::default());
-        let r = RefSample { pos: [1.0, 2.0, 1.5], vel: [0.5, 0.0, 0.1], acc: [0.8, -0.3, 0.0], yaw: 0.4, ..Default::default() };
-        let z = FlatState { x: 1.0, xd: 0.5, y: 2.0, z: 1.5, psi: 0.4, ..Default::default() };
+        let r = RefSample {
+            pos: [1.0, 2.0, 1.5],
+            vel: [0.5, 0.0, 0.1],
+            acc: [0.8, -0.3, 0.0],
+            yaw: 0.4,
+            ..Default::default()
+        };
+        let z = FlatState {
+            x: 1.0,
+            xd: 0.5,
+            y: 2.0,
+            z: 1.5,
+            psi: 0.4,
+            ..Default::default()
+        };
         let u = pd.step(&z, &r);
         let a = horizontal_acceleration(u.phi_cmd, u.theta_cmd, 0.4, 0.0);
         assert!((a[0] - 0.8).abs() < 1e-12 && (a[1] + 0.3).abs() < 1e-12);
@@ -57,13 +74,31 @@ mod tests {
     #[test]
     fn gains_act_on_errors() {
         let pd = Pd::new(PdGains::default());
-        let z = FlatState { z: 1.0, ..Default::default() };
-        let r = RefSample { pos: [0.0, 0.0, 1.1], ..Default::default() };
-        assert!((pd.step(&z, &r).zd_cmd - 1.0).abs() < 1e-12, "kp_z = 10 on 0.1 m");
-        let z = FlatState { xd: -0.1, ..Default::default() };
+        let z = FlatState {
+            z: 1.0,
+            ..Default::default()
+        };
+        let r = RefSample {
+            pos: [0.0, 0.0, 1.1],
+            ..Default::default()
+        };
+        assert!(
+            (pd.step(&z, &r).zd_cmd - 1.0).abs() < 1e-12,
+            "kp_z = 10 on 0.1 m"
+        );
+        let z = FlatState {
+            xd: -0.1,
+            ..Default::default()
+        };
         let u = pd.step(&z, &RefSample::default());
-        assert!((u.theta_cmd - (0.8f64 / 9.81).atan()).abs() < 1e-12, "kd = 8 on 0.1 m/s");
-        let nan = FlatState { x: f64::NAN, ..Default::default() };
+        assert!(
+            (u.theta_cmd - (0.8f64 / 9.81).atan()).abs() < 1e-12,
+            "kd = 8 on 0.1 m/s"
+        );
+        let nan = FlatState {
+            x: f64::NAN,
+            ..Default::default()
+        };
         assert_eq!(pd.step(&nan, &RefSample::default()), Input::default());
     }
 }

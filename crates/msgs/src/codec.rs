@@ -63,19 +63,21 @@ pub fn encode_into<T: Serialize>(msg: &T, out: &mut Vec<u8>) -> Result<(), MsgEr
 }
 
 /// Decodes any serde value from CDR_LE bytes, without the finiteness check.
-pub fn decode_any<T: DeserializeOwned>(bytes: &[u8], type_name: &'static str) -> Result<T, MsgError> {
+pub fn decode_any<T: DeserializeOwned>(
+    bytes: &[u8],
+    type_name: &'static str,
+) -> Result<T, MsgError> {
     if bytes.len() < 4 || bytes[..4] != CDR_LE_HEADER {
         return Err(MsgError::BadEncapsulation {
             found: bytes[..bytes.len().min(4)].to_vec(),
         });
     }
     let body = &bytes[4..];
-    let (value, used) = cdr_encoding::from_bytes::<T, LittleEndian>(body).map_err(|e| {
-        MsgError::Malformed {
+    let (value, used) =
+        cdr_encoding::from_bytes::<T, LittleEndian>(body).map_err(|e| MsgError::Malformed {
             type_name,
             reason: e.to_string(),
-        }
-    })?;
+        })?;
     // CDR may pad the end to the alignment of the last field; more than 7 bytes is garbage.
     let extra = body.len() - used;
     if extra > 7 || body[used..].iter().any(|&b| b != 0) {
@@ -87,7 +89,12 @@ pub fn decode_any<T: DeserializeOwned>(bytes: &[u8], type_name: &'static str) ->
 /// Decodes and validates a message: right encapsulation, right length, every float finite.
 pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, MsgError> {
     let msg: M = decode_any(bytes, M::TYPE_NAME)?;
-    if let Some((index, &value)) = msg.floats().iter().enumerate().find(|(_, v)| !v.is_finite()) {
+    if let Some((index, &value)) = msg
+        .floats()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| !v.is_finite())
+    {
         return Err(MsgError::NonFinite {
             type_name: M::TYPE_NAME,
             index,

@@ -4,6 +4,9 @@ use crate::Message;
 use serde::{Deserialize, Serialize};
 use serde_big_array::BigArray;
 
+#[cfg(feature = "iceoryx2")]
+use iceoryx2::prelude::ZeroCopySend;
+
 /// Most reference points a [`ReferenceWindow`] can carry (horizon 127 plus the current point).
 pub const MAX_REF_POINTS: usize = 128;
 
@@ -38,6 +41,8 @@ macro_rules! message {
 /// Sequence number and simulated-time stamp carried by every message.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/SeqStamp"))]
 pub struct SeqStamp {
     /// Per-publisher sequence number, from 0.
     pub seq: u64,
@@ -59,6 +64,8 @@ impl SeqStamp {
 /// Noisy measurement of the vehicle.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/Measurement"))]
 pub struct Measurement {
     /// Header.
     pub header: SeqStamp,
@@ -69,11 +76,16 @@ pub struct Measurement {
     /// Roll, pitch, yaw.
     pub att_rad: [f64; 3],
 }
-message!(Measurement, schema!("Measurement.msg"), |m| [m.pos_m, m.vel_mps, m.att_rad].concat());
+message!(Measurement, schema!("Measurement.msg"), |m| [
+    m.pos_m, m.vel_mps, m.att_rad
+]
+.concat());
 
 /// Ground truth of the vehicle (evaluation only).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/TrueState"))]
 pub struct TrueState {
     /// Header.
     pub header: SeqStamp,
@@ -91,12 +103,22 @@ pub struct TrueState {
     pub cmd_applied: [f64; 4],
 }
 message!(TrueState, schema!("TrueState.msg"), |m| {
-    [&m.pos_m[..], &m.vel_mps, &m.acc_mps2, &m.att_rad, &m.wind_mps, &m.cmd_applied].concat()
+    [
+        &m.pos_m[..],
+        &m.vel_mps,
+        &m.acc_mps2,
+        &m.att_rad,
+        &m.wind_mps,
+        &m.cmd_applied,
+    ]
+    .concat()
 });
 
 /// Estimated flat state (eq. 16).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/FlatState"))]
 pub struct FlatState {
     /// Header.
     pub header: SeqStamp,
@@ -118,6 +140,8 @@ message!(FlatState, schema!("FlatState.msg"), |m| {
 /// One reference sample in flat space.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/RefPoint"))]
 pub struct RefPoint {
     /// Position.
     pub pos_m: [f64; 3],
@@ -148,6 +172,8 @@ impl RefPoint {
 /// The reference for one control tick.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/ReferenceWindow"))]
 pub struct ReferenceWindow {
     /// Header; stamp is the tick time.
     pub header: SeqStamp,
@@ -165,11 +191,15 @@ pub struct ReferenceWindow {
     #[serde(with = "BigArray")]
     pub points: [RefPoint; MAX_REF_POINTS],
 }
-message!(ReferenceWindow, schema!("ReferenceWindow.msg", refpoint), |m| {
-    let mut v = vec![m.dt_s];
-    v.extend(m.points.iter().flat_map(RefPoint::floats));
-    v
-});
+message!(
+    ReferenceWindow,
+    schema!("ReferenceWindow.msg", refpoint),
+    |m| {
+        let mut v = vec![m.dt_s];
+        v.extend(m.points.iter().flat_map(RefPoint::floats));
+        v
+    }
+);
 
 impl Default for ReferenceWindow {
     fn default() -> Self {
@@ -202,6 +232,8 @@ pub const MODE_HOVER: u8 = 2;
 /// The command of one control tick (eq. 2).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/Command"))]
 pub struct Command {
     /// Header; stamp is the tick time.
     pub header: SeqStamp,
@@ -219,13 +251,23 @@ pub struct Command {
     pub mode: u8,
 }
 message!(Command, schema!("Command.msg"), |m| {
-    vec![m.zd_cmd_mps, m.phi_cmd_rad, m.theta_cmd_rad, m.psid_cmd_radps]
+    vec![
+        m.zd_cmd_mps,
+        m.phi_cmd_rad,
+        m.theta_cmd_rad,
+        m.psid_cmd_radps,
+    ]
 });
 
 impl Command {
     /// The command as [zd, phi, theta, psid].
     pub fn as_array(&self) -> [f64; 4] {
-        [self.zd_cmd_mps, self.phi_cmd_rad, self.theta_cmd_rad, self.psid_cmd_radps]
+        [
+            self.zd_cmd_mps,
+            self.phi_cmd_rad,
+            self.theta_cmd_rad,
+            self.psid_cmd_radps,
+        ]
     }
 }
 
@@ -239,10 +281,15 @@ pub const STATUS_FAILED: u8 = 2;
 pub const STATUS_CLOSED_FORM: u8 = 3;
 /// Diagnostics status: PD controller, no QP.
 pub const STATUS_PD: u8 = 4;
+/// Diagnostics status: the previous active set, re-solved with its bounds as equalities,
+/// met every KKT condition (exact optimum, no Clarabel call).
+pub const STATUS_ACTIVE_SET: u8 = 5;
 
 /// Deterministic controller diagnostics.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/ControllerDiag"))]
 pub struct ControllerDiag {
     /// Header.
     pub header: SeqStamp,
@@ -268,6 +315,8 @@ message!(ControllerDiag, schema!("ControllerDiag.msg"), |m| {
 /// Wall-clock timing (non-deterministic by nature).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/Timing"))]
 pub struct Timing {
     /// Header.
     pub header: SeqStamp,
@@ -288,6 +337,8 @@ pub const PHASE_END: u8 = 1;
 /// Control-tick clock published by the plant.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/Clock"))]
 pub struct Clock {
     /// Header; stamp is the tick time.
     pub header: SeqStamp,

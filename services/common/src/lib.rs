@@ -17,7 +17,9 @@ pub struct ServiceOptions {
 
 impl Default for ServiceOptions {
     fn default() -> Self {
-        Self { timeout: Duration::from_secs(10) }
+        Self {
+            timeout: Duration::from_secs(10),
+        }
     }
 }
 
@@ -112,7 +114,12 @@ pub fn window_samples(w: &msg::ReferenceWindow) -> Vec<RefSample> {
 
 /// Command message -> input.
 pub fn input_from_msg(c: &msg::Command) -> Input {
-    Input { zd_cmd: c.zd_cmd_mps, phi_cmd: c.phi_cmd_rad, theta_cmd: c.theta_cmd_rad, psid_cmd: c.psid_cmd_radps }
+    Input {
+        zd_cmd: c.zd_cmd_mps,
+        phi_cmd: c.phi_cmd_rad,
+        theta_cmd: c.theta_cmd_rad,
+        psid_cmd: c.psid_cmd_radps,
+    }
 }
 
 /// Input -> command message for `tick`.
@@ -134,11 +141,33 @@ mod tests {
 
     #[test]
     fn conversions_round_trip() {
-        let z = FlatState { x: 1.0, xd: 2.0, xdd: 3.0, y: 4.0, yd: 5.0, ydd: 6.0, z: 7.0, zd: 8.0, psi: 9.0 };
+        let z = FlatState {
+            x: 1.0,
+            xd: 2.0,
+            xdd: 3.0,
+            y: 4.0,
+            yd: 5.0,
+            ydd: 6.0,
+            z: 7.0,
+            zd: 8.0,
+            psi: 9.0,
+        };
         assert_eq!(flat_from_msg(&flat_to_msg(&z, 5, 6)), z);
-        let r = RefSample { pos: [1.0; 3], vel: [2.0; 3], acc: [3.0; 3], jerk: [4.0; 3], yaw: 5.0, yaw_rate: 6.0 };
+        let r = RefSample {
+            pos: [1.0; 3],
+            vel: [2.0; 3],
+            acc: [3.0; 3],
+            jerk: [4.0; 3],
+            yaw: 5.0,
+            yaw_rate: 6.0,
+        };
         assert_eq!(ref_from_msg(&ref_to_msg(&r)), r);
-        let u = Input { zd_cmd: 1.0, phi_cmd: 2.0, theta_cmd: 3.0, psid_cmd: 4.0 };
+        let u = Input {
+            zd_cmd: 1.0,
+            phi_cmd: 2.0,
+            theta_cmd: 3.0,
+            psid_cmd: 4.0,
+        };
         assert_eq!(input_from_msg(&input_to_msg(&u, 1, 2, 0)), u);
         assert_eq!(tick_ns(3, 10.0), 300_000_000);
     }

@@ -38,7 +38,12 @@ impl Law {
         let c = &cfg.controller;
         Ok(match c.kind {
             ControllerKind::Pd => Law::Pd(Pd::new(c.pd)),
-            ControllerKind::Fmpc => Law::Fmpc(Box::new(Fmpc::new(&c.fmpc, &cfg.model, &cfg.vehicle.limits, 1.0 / c.rate_hz)?)),
+            ControllerKind::Fmpc => Law::Fmpc(Box::new(Fmpc::new(
+                &c.fmpc,
+                &cfg.model,
+                &cfg.vehicle.limits,
+                1.0 / c.rate_hz,
+            )?)),
         })
     }
 
@@ -57,8 +62,15 @@ impl Law {
             Law::Pd(pd) => {
                 let r = window.first().copied().unwrap_or_else(|| hold(z));
                 let input = pd.step(z, &r);
-                let diag = msg::ControllerDiag { status: msg::STATUS_PD, ..Default::default() };
-                TickOutput { input, mode: msg::MODE_NOMINAL, diag }
+                let diag = msg::ControllerDiag {
+                    status: msg::STATUS_PD,
+                    ..Default::default()
+                };
+                TickOutput {
+                    input,
+                    mode: msg::MODE_NOMINAL,
+                    diag,
+                }
             }
         }
     }
@@ -66,14 +78,23 @@ impl Law {
 
 /// A reference that holds the current position (PD without a window).
 fn hold(z: &FlatState) -> RefSample {
-    RefSample { pos: [z.x, z.y, z.z], yaw: z.psi, ..Default::default() }
+    RefSample {
+        pos: [z.x, z.y, z.z],
+        yaw: z.psi,
+        ..Default::default()
+    }
 }
 
 fn fmpc_output(s: &FmpcStep) -> TickOutput {
     let (status, mode) = match s.outcome {
-        Outcome::Optimal { solved: 0, warm: 0, .. } => (msg::STATUS_CLOSED_FORM, msg::MODE_NOMINAL),
+        Outcome::Optimal {
+            solved: 0, warm: 0, ..
+        } => (msg::STATUS_CLOSED_FORM, msg::MODE_NOMINAL),
         Outcome::Optimal { solved: 0, .. } => (msg::STATUS_ACTIVE_SET, msg::MODE_NOMINAL),
-        Outcome::Optimal { reduced_accuracy: true, .. } => (msg::STATUS_ALMOST_SOLVED, msg::MODE_NOMINAL),
+        Outcome::Optimal {
+            reduced_accuracy: true,
+            ..
+        } => (msg::STATUS_ALMOST_SOLVED, msg::MODE_NOMINAL),
         Outcome::Optimal { .. } => (msg::STATUS_SOLVED, msg::MODE_NOMINAL),
         Outcome::ShiftedPlan => (msg::STATUS_FAILED, msg::MODE_SHIFTED_PLAN),
         Outcome::Hover => (msg::STATUS_FAILED, msg::MODE_HOVER),
@@ -88,7 +109,11 @@ fn fmpc_output(s: &FmpcStep) -> TickOutput {
         cost: s.cost,
         predicted_pos_m: [s.z_op.x, s.z_op.y, s.z_op.z],
     };
-    TickOutput { input: s.input, mode, diag }
+    TickOutput {
+        input: s.input,
+        mode,
+        diag,
+    }
 }
 
 /// The controller service, endpoints created.
@@ -107,7 +132,10 @@ pub struct ControllerService<B: Bus> {
 impl<B: Bus> ControllerService<B> {
     /// Creates the law and the endpoints.
     pub fn new(bus: &B, cfg: &RunConfig, opts: ServiceOptions) -> Result<Self, ServiceError> {
-        let law = Law::from_config(cfg).map_err(|e| ServiceError::Config { service: "controller", what: e.to_string() })?;
+        let law = Law::from_config(cfg).map_err(|e| ServiceError::Config {
+            service: "controller",
+            what: e.to_string(),
+        })?;
         Ok(Self {
             law,
             rate_hz: cfg.controller.rate_hz,
@@ -141,25 +169,43 @@ impl<B: Bus> ControllerService<B> {
 
     fn tick(&mut self, tick: u64, stamp: u64) -> Result<(), ServiceError> {
         let t = self.opts.timeout;
-        let Some((flat, _)) = recv_matching(&mut self.flat_sub, t, |f| f.header.stamp_ns >= stamp)? else {
+        let Some((flat, _)) = recv_matching(&mut self.flat_sub, t, |f| f.header.stamp_ns >= stamp)?
+        else {
             return Err(self.timeout(&format!("flat state at {stamp} ns"), "estimator"));
         };
         let Some((window, _)) = recv_matching(&mut self.ref_sub, t, |w| w.tick >= tick)? else {
             return Err(self.timeout(&format!("reference window of tick {tick}"), "shaper"));
         };
         let started = Instant::now();
-        let out = self.law.tick(&flat_from_msg(&flat), &window_samples(&window));
+        let out = self
+            .law
+            .tick(&flat_from_msg(&flat), &window_samples(&window));
         let solve_time_ns = started.elapsed().as_nanos() as u64;
         debug_assert_eq!(flatflow_service::tick_ns(tick, self.rate_hz), stamp);
-        self.cmd_pub.publish(input_to_msg(&out.input, tick, stamp, out.mode))?;
-        let diag = msg::ControllerDiag { header: SeqStamp::at(stamp), tick, ..out.diag };
+        self.cmd_pub
+            .publish(input_to_msg(&out.input, tick, stamp, out.mode))?;
+        let diag = msg::ControllerDiag {
+            header: SeqStamp::at(stamp),
+            tick,
+            ..out.diag
+        };
         self.diag_pub.publish(diag)?;
-        let timing = msg::Timing { header: SeqStamp::at(stamp), tick, solve_time_ns, latency_ns: 0 };
+        let timing = msg::Timing {
+            header: SeqStamp::at(stamp),
+            tick,
+            solve_time_ns,
+            latency_ns: 0,
+        };
         self.timing_pub.publish(timing)?;
         Ok(())
     }
 
     fn timeout(&self, what: &str, peer: &'static str) -> ServiceError {
-        ServiceError::Timeout { service: "controller", what: what.to_string(), peer, waited: self.opts.timeout }
+        ServiceError::Timeout {
+            service: "controller",
+            what: what.to_string(),
+            peer,
+            waited: self.opts.timeout,
+        }
     }
 }

@@ -69,7 +69,12 @@ impl<B: Bus> EstimatorService<B> {
                 None => {
                     silent += poll;
                     if silent >= self.opts.timeout {
-                        return Err(ServiceError::Timeout { service: "estimator", what: "measurement".into(), peer: "plant", waited: silent });
+                        return Err(ServiceError::Timeout {
+                            service: "estimator",
+                            what: "measurement".into(),
+                            peer: "plant",
+                            waited: silent,
+                        });
                     }
                 }
             }
@@ -80,7 +85,10 @@ impl<B: Bus> EstimatorService<B> {
         let stamp = m.header.stamp_ns;
         if m.floats().iter().any(|v| !v.is_finite()) {
             self.stats.non_finite += 1;
-            tracing::warn!(seq = m.header.seq, "measurement with a non-finite value dropped");
+            tracing::warn!(
+                seq = m.header.seq,
+                "measurement with a non-finite value dropped"
+            );
             return Ok(());
         }
         let dt = match self.last_stamp {
@@ -92,9 +100,14 @@ impl<B: Bus> EstimatorService<B> {
             None => 0.0,
         };
         self.last_stamp = Some(stamp);
-        let meas = Measured { pos: m.pos_m, vel: m.vel_mps, att: m.att_rad };
+        let meas = Measured {
+            pos: m.pos_m,
+            vel: m.vel_mps,
+            att: m.att_rad,
+        };
         self.est.update(&meas, dt);
-        self.flat_pub.publish(flat_to_msg(&self.est.flat(), stamp, m.header.seq))?;
+        self.flat_pub
+            .publish(flat_to_msg(&self.est.flat(), stamp, m.header.seq))?;
         self.stats.processed += 1;
         Ok(())
     }

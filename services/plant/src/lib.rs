@@ -46,7 +46,13 @@ pub fn run_ticks(cfg: &RunConfig, trajectory_s: f64) -> u64 {
 
 impl<B: Bus> Plant<B> {
     /// Creates the vehicle hovering at `start` (position, yaw) and the bus endpoints.
-    pub fn new(bus: &B, cfg: &RunConfig, start: ([f64; 3], f64), n_ticks: u64, opts: ServiceOptions) -> Result<Self, ServiceError> {
+    pub fn new(
+        bus: &B,
+        cfg: &RunConfig,
+        start: ([f64; 3], f64),
+        n_ticks: u64,
+        opts: ServiceOptions,
+    ) -> Result<Self, ServiceError> {
         let v = &cfg.vehicle;
         let meas_per_tick = (v.measurement_hz / cfg.controller.rate_hz).round() as u64;
         Ok(Self {
@@ -82,7 +88,11 @@ impl<B: Bus> Plant<B> {
             self.stats.ticks += 1;
         }
         self.publish_sample(index)?;
-        let end = msg::Clock { header: SeqStamp::at(index * self.meas_ns), tick: self.n_ticks, phase: msg::PHASE_END };
+        let end = msg::Clock {
+            header: SeqStamp::at(index * self.meas_ns),
+            tick: self.n_ticks,
+            phase: msg::PHASE_END,
+        };
         self.clock_pub.publish(end)?;
         Ok(self.stats)
     }
@@ -91,14 +101,19 @@ impl<B: Bus> Plant<B> {
         let stamp = index * self.meas_ns;
         let m = self.vehicle.measure();
         self.meas_pub.publish(measurement_msg(&m, stamp))?;
-        self.truth_pub.publish(truth_msg(&self.vehicle.truth(), stamp))?;
+        self.truth_pub
+            .publish(truth_msg(&self.vehicle.truth(), stamp))?;
         self.stats.measurements += 1;
         Ok(())
     }
 
     /// Publishes the tick's clock and waits for its command.
     fn command_for(&mut self, tick: u64, stamp: u64) -> Result<Input, ServiceError> {
-        let clock = msg::Clock { header: SeqStamp::at(stamp), tick, phase: msg::PHASE_RUNNING };
+        let clock = msg::Clock {
+            header: SeqStamp::at(stamp),
+            tick,
+            phase: msg::PHASE_RUNNING,
+        };
         self.clock_pub.publish(clock)?;
         let got = recv_matching(&mut self.cmd_sub, self.opts.timeout, |c| c.tick >= tick)?;
         let Some((cmd, skipped)) = got else {
@@ -115,7 +130,12 @@ impl<B: Bus> Plant<B> {
 }
 
 fn measurement_msg(m: &Measured, stamp: u64) -> msg::Measurement {
-    msg::Measurement { header: SeqStamp::at(stamp), pos_m: m.pos, vel_mps: m.vel, att_rad: m.att }
+    msg::Measurement {
+        header: SeqStamp::at(stamp),
+        pos_m: m.pos,
+        vel_mps: m.vel,
+        att_rad: m.att,
+    }
 }
 
 fn truth_msg(t: &Truth, stamp: u64) -> msg::TrueState {

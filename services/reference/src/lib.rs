@@ -19,16 +19,38 @@ pub struct ReferenceService<B: Bus> {
 
 impl<B: Bus> ReferenceService<B> {
     /// `len` points per window spaced by `dt` (the controller's period).
-    pub fn new(bus: &B, traj: Trajectory, dt: f64, len: usize, opts: ServiceOptions) -> Result<Self, ServiceError> {
+    pub fn new(
+        bus: &B,
+        traj: Trajectory,
+        dt: f64,
+        len: usize,
+        opts: ServiceOptions,
+    ) -> Result<Self, ServiceError> {
         if len == 0 || len > MAX_REF_POINTS {
-            return Err(ServiceError::Config { service: "reference", what: format!("window length {len} not in 1..={MAX_REF_POINTS}") });
+            return Err(ServiceError::Config {
+                service: "reference",
+                what: format!("window length {len} not in 1..={MAX_REF_POINTS}"),
+            });
         }
-        Ok(Self { traj, dt, len, clock_sub: bus.subscriber(topics::CLOCK)?, ref_pub: bus.publisher(topics::REFERENCE_RAW)?, opts })
+        Ok(Self {
+            traj,
+            dt,
+            len,
+            clock_sub: bus.subscriber(topics::CLOCK)?,
+            ref_pub: bus.publisher(topics::REFERENCE_RAW)?,
+            opts,
+        })
     }
 
     /// The window of tick `tick` at `stamp_ns`.
     pub fn window(&self, tick: u64, stamp_ns: u64) -> msg::ReferenceWindow {
-        let mut w = msg::ReferenceWindow { header: SeqStamp::at(stamp_ns), tick, dt_s: self.dt, len: self.len as u32, ..Default::default() };
+        let mut w = msg::ReferenceWindow {
+            header: SeqStamp::at(stamp_ns),
+            tick,
+            dt_s: self.dt,
+            len: self.len as u32,
+            ..Default::default()
+        };
         let t0 = stamp_ns as f64 * 1e-9;
         for (i, p) in w.points.iter_mut().take(self.len).enumerate() {
             *p = ref_to_msg(&self.traj.sample(t0 + i as f64 * self.dt));
@@ -40,7 +62,12 @@ impl<B: Bus> ReferenceService<B> {
     pub fn run(mut self) -> Result<u64, ServiceError> {
         loop {
             let Some(c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
-                return Err(ServiceError::Timeout { service: "reference", what: "clock".into(), peer: "plant", waited: self.opts.timeout });
+                return Err(ServiceError::Timeout {
+                    service: "reference",
+                    what: "clock".into(),
+                    peer: "plant",
+                    waited: self.opts.timeout,
+                });
             };
             if c.phase == msg::PHASE_END {
                 return Ok(self.ref_pub.published());

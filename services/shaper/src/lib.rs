@@ -61,7 +61,12 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
             let Some(raw) = self.raw_sub.recv_timeout(poll)? else {
                 silent += poll;
                 if silent >= self.opts.timeout {
-                    return Err(ServiceError::Timeout { service: "shaper", what: "raw reference".into(), peer: "reference", waited: silent });
+                    return Err(ServiceError::Timeout {
+                        service: "shaper",
+                        what: "raw reference".into(),
+                        peer: "reference",
+                        waited: silent,
+                    });
                 }
                 continue;
             };

@@ -47,6 +47,9 @@ pub struct AxisSolution {
     pub cost: f64,
 }
 
+/// A QP as (P, q, A, b): min 1/2 w'Pw + q'w s.t. A w <= b.
+pub type QpData = (DMatrix<f64>, Vec<f64>, DMatrix<f64>, Vec<f64>);
+
 /// The QP of one axis in the variables W: V = T (W - t(s0)).
 struct Qp {
     solver: DefaultSolver<f64>,
@@ -88,7 +91,15 @@ pub struct AxisMpc {
 impl AxisMpc {
     /// Builds the axis for chain `order`, horizon `h`, period `dt`, weights `q` (output error)
     /// and `r` (input). `always_solve` calls Clarabel every tick even without active bounds.
-    pub fn new(order: usize, h: usize, dt: f64, q: f64, r: f64, bound: Option<BoundSpec>, always_solve: bool) -> Result<Self, String> {
+    pub fn new(
+        order: usize,
+        h: usize,
+        dt: f64,
+        q: f64,
+        r: f64,
+        bound: Option<BoundSpec>,
+        always_solve: bool,
+    ) -> Result<Self, String> {
         let (a, b) = chain_zoh(order, dt);
         let (phi_s, gam_s) = prediction(&a, &b, h);
         let rows: Vec<usize> = (0..h).map(|k| k * order).collect();
@@ -98,10 +109,30 @@ impl AxisMpc {
         let hinv = hess.clone().try_inverse().ok_or("singular Hessian")?;
         let ks = -(&hinv * gam_y.transpose() * &phi_y * q);
         let kr = &hinv * gam_y.transpose() * q;
-        let bound = bound.map(|spec| bound_matrices(spec, order, h, &phi_s, &gam_s)).transpose()?;
+        let bound = bound
+            .map(|spec| bound_matrices(spec, order, h, &phi_s, &gam_s))
+            .transpose()?;
         let need_qp = always_solve || bound.is_some();
-        let qp = if need_qp { Some(build_qp(&hess, &phi_y, &gam_y, q, bound.as_ref())?) } else { None };
-        Ok(Self { order, h, q, r, phi_s, gam_s, phi_y, gam_y, ks, kr, bound, qp, always_solve })
+        let qp = if need_qp {
+            Some(build_qp(&hess, &phi_y, &gam_y, q, bound.as_ref())?)
+        } else {
+            None
+        };
+        Ok(Self {
+            order,
+            h,
+            q,
+            r,
+            phi_s,
+            gam_s,
+            phi_y,
+            gam_y,
+            ks,
+            kr,
+            bound,
+            qp,
+            always_solve,
+        })
     }
 
     /// Solves for initial state `s0` (length = order) and output reference `refs` (length h).
@@ -110,7 +141,10 @@ impl AxisMpc {
         let s0 = DVector::from_column_slice(s0);
         let r = DVector::from_column_slice(refs);
         let v_unc = &self.ks * &s0 + &self.kr * &r;
-        let bound_ok = self.bound.as_ref().is_none_or(|b| max_abs(&b.command(&v_unc, &s0)) <= b.spec.max * (1.0 + 1e-9));
+        let bound_ok = self
+            .bound
+            .as_ref()
+            .is_none_or(|b| max_abs(&b.command(&v_unc, &s0)) <= b.spec.max * (1.0 + 1e-9));
         let (v, outcome, iterations) = if bound_ok && !self.always_solve {
             (v_unc, AxisOutcome::ClosedForm, 0)
         } else if let Some(v) = self.warm_active_set(&s0, &r) {
@@ -136,7 +170,11 @@ impl AxisMpc {
         Some(&b.minv * (w - &b.phim * s0))
     }
 
-    fn solve_qp(&mut self, s0: &DVector<f64>, r: &DVector<f64>) -> Option<(DVector<f64>, AxisOutcome, u32)> {
+    fn solve_qp(
+        &mut self,
+        s0: &DVector<f64>,
+        r: &DVector<f64>,
+    ) -> Option<(DVector<f64>, AxisOutcome, u32)> {
         let qp = self.qp.as_mut()?;
         let g = &qp.gs * s0 + &qp.gr * r;
         qp.q.copy_from_slice(g.as_slice());
@@ -155,32 +193,62 @@ impl AxisMpc {
             Some(b) => &b.minv * (w - &b.phim * s0),
             None => w,
         };
-        let outcome = if reduced { AxisOutcome::ReducedAccuracy } else { AxisOutcome::Solved };
+        let outcome = if reduced {
+            AxisOutcome::ReducedAccuracy
+        } else {
+            AxisOutcome::Solved
+        };
         Some((v, outcome, sol.iterations))
     }
 
-    fn solution(&self, s0: &DVector<f64>, r: &DVector<f64>, v: DVector<f64>, outcome: AxisOutcome, iterations: u32) -> AxisSolution {
+    fn solution(
+        &self,
+        s0: &DVector<f64>,
+        r: &DVector<f64>,
+        v: DVector<f64>,
+        outcome: AxisOutcome,
+        iterations: u32,
+    ) -> AxisSolution {
         let s = &self.phi_s * s0 + &self.gam_s * &v;
         let states = (0..self.h)
-            .map(|k| std::array::from_fn(|i| if i < self.order { s[k * self.order + i] } else { 0.0 }))
+            .map(|k| {
+                std::array::from_fn(|i| {
+                    if i < self.order {
+                        s[k * self.order + i]
+                    } else {
+                        0.0
+                    }
+                })
+            })
             .collect();
         let y = &self.phi_y * s0 + &self.gam_y * &v;
         let cost = 0.5 * self.q * (y - r).norm_squared() + 0.5 * self.r * v.norm_squared();
         let active_bounds = self.bound.as_ref().map_or(0, |b| {
-            b.command(&v, s0).iter().filter(|c| c.abs() >= b.spec.max * (1.0 - 1e-6)).count() as u32
+            b.command(&v, s0)
+                .iter()
+                .filter(|c| c.abs() >= b.spec.max * (1.0 - 1e-6))
+                .count() as u32
         });
-        AxisSolution { inputs: v.as_slice().to_vec(), states, outcome, iterations, active_bounds, cost }
+        AxisSolution {
+            inputs: v.as_slice().to_vec(),
+            states,
+            outcome,
+            iterations,
+            active_bounds,
+            cost,
+        }
     }
 
     /// The unconstrained optimum (closed-form LQ solution), for tests and comparisons.
     pub fn unconstrained(&self, s0: &[f64], refs: &[f64]) -> Vec<f64> {
-        let v = &self.ks * DVector::from_column_slice(s0) + &self.kr * DVector::from_column_slice(refs);
+        let v =
+            &self.ks * DVector::from_column_slice(s0) + &self.kr * DVector::from_column_slice(refs);
         v.as_slice().to_vec()
     }
 
     /// The QP a generic solver would see, in the bounded variables W:
     /// min 1/2 W' P W + q' W  s.t. A W <= b. For comparisons with other solvers.
-    pub fn qp_data(&self, s0: &[f64], refs: &[f64]) -> Option<(DMatrix<f64>, Vec<f64>, DMatrix<f64>, Vec<f64>)> {
+    pub fn qp_data(&self, s0: &[f64], refs: &[f64]) -> Option<QpData> {
         let qp = self.qp.as_ref()?;
         let g = &qp.gs * DVector::from_column_slice(s0) + &qp.gr * DVector::from_column_slice(refs);
         let (p, a, b) = qp_matrices(&self.hessian(), self.bound.as_ref(), self.h);
@@ -190,7 +258,10 @@ impl AxisMpc {
     /// The bounded quantity c = M V + phim s0 of a plan (None without bounds).
     pub fn bounded_quantity(&self, s0: &[f64], v: &[f64]) -> Option<Vec<f64>> {
         let b = self.bound.as_ref()?;
-        let c = b.command(&DVector::from_column_slice(v), &DVector::from_column_slice(s0));
+        let c = b.command(
+            &DVector::from_column_slice(v),
+            &DVector::from_column_slice(s0),
+        );
         Some(c.as_slice().to_vec())
     }
 
@@ -232,7 +303,13 @@ fn prediction(a: &DMatrix<f64>, b: &DVector<f64>, h: usize) -> (DMatrix<f64>, DM
 
 /// c_k = tau v_k + s_{k+1}[j], k = 0..h-1: c = m V + phim s0. The state at the end of the
 /// interval, because feedforward linearization evaluates (z_{k+1}, v_k).
-fn bound_matrices(spec: BoundSpec, n: usize, h: usize, phi_s: &DMatrix<f64>, gam_s: &DMatrix<f64>) -> Result<Bound, String> {
+fn bound_matrices(
+    spec: BoundSpec,
+    n: usize,
+    h: usize,
+    phi_s: &DMatrix<f64>,
+    gam_s: &DMatrix<f64>,
+) -> Result<Bound, String> {
     let mut m = DMatrix::identity(h, h) * spec.tau;
     let mut phim = DMatrix::zeros(h, n);
     if let Some(j) = spec.state {
@@ -247,11 +324,20 @@ fn bound_matrices(spec: BoundSpec, n: usize, h: usize, phi_s: &DMatrix<f64>, gam
         }
     }
     let minv = m.clone().try_inverse().ok_or("singular bound map")?;
-    Ok(Bound { spec, m, minv, phim })
+    Ok(Bound {
+        spec,
+        m,
+        minv,
+        phim,
+    })
 }
 
 /// P, A, b of the QP in W (A W <= b; no rows when unbounded).
-fn qp_matrices(hess: &DMatrix<f64>, bound: Option<&Bound>, h: usize) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+fn qp_matrices(
+    hess: &DMatrix<f64>,
+    bound: Option<&Bound>,
+    h: usize,
+) -> (DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
     match bound {
         Some(b) => {
             let p = b.minv.transpose() * hess * &b.minv;
@@ -266,22 +352,42 @@ fn qp_matrices(hess: &DMatrix<f64>, bound: Option<&Bound>, h: usize) -> (DMatrix
     }
 }
 
-fn build_qp(hess: &DMatrix<f64>, phi_y: &DMatrix<f64>, gam_y: &DMatrix<f64>, q: f64, bound: Option<&Bound>) -> Result<Qp, String> {
+fn build_qp(
+    hess: &DMatrix<f64>,
+    phi_y: &DMatrix<f64>,
+    gam_y: &DMatrix<f64>,
+    q: f64,
+    bound: Option<&Bound>,
+) -> Result<Qp, String> {
     let h = hess.nrows();
     // Gradient in V: g = gam' q (phi s0 - r).
     let gvs = gam_y.transpose() * phi_y * q;
     let gvr = -(gam_y.transpose() * q);
     let (gs, gr) = match bound {
         // V = minv (W - phim s0): q_W = minv' (g - H minv phim s0).
-        Some(b) => (b.minv.transpose() * (&gvs - hess * &b.minv * &b.phim), b.minv.transpose() * &gvr),
+        Some(b) => (
+            b.minv.transpose() * (&gvs - hess * &b.minv * &b.phim),
+            b.minv.transpose() * &gvr,
+        ),
         None => (gvs, gvr),
     };
     let (p, a, b) = qp_matrices(hess, bound, h);
     let a_csc = dense_csc(&a);
-    let cones = if b.is_empty() { vec![] } else { vec![SupportedConeT::NonnegativeConeT(b.len())] };
+    let cones = if b.is_empty() {
+        vec![]
+    } else {
+        vec![SupportedConeT::NonnegativeConeT(b.len())]
+    };
     let q0 = vec![0.0; h];
     let solver = new_solver(&p, &q0, &a_csc, &b, &cones)?;
-    Ok(Qp { solver, gs, gr, q: q0, p, active: vec![0; h] })
+    Ok(Qp {
+        solver,
+        gs,
+        gr,
+        q: q0,
+        p,
+        active: vec![0; h],
+    })
 }
 
 /// Which bound an interior-point solution sits on. The tolerance only shapes the guess for the
@@ -301,7 +407,12 @@ fn active_sign(w: f64, max: f64) -> i8 {
 /// the bound they cross; active ones whose gradient points inwards leave it) until the KKT
 /// conditions of the box QP |w| <= max hold. Returns w only when they hold: then it is the
 /// exact optimum. Otherwise `None`, and the caller asks Clarabel.
-fn kkt_box_check(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &mut [i8]) -> Option<DVector<f64>> {
+fn kkt_box_check(
+    p: &DMatrix<f64>,
+    q: &DVector<f64>,
+    max: f64,
+    guess: &mut [i8],
+) -> Option<DVector<f64>> {
     const UPDATES: usize = 6;
     for _ in 0..=UPDATES {
         let w = equality_solution(p, q, max, guess)?;
@@ -328,7 +439,12 @@ fn kkt_box_check(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &mut [i8])
 }
 
 /// The minimizer with the active components fixed at their bounds.
-fn equality_solution(p: &DMatrix<f64>, q: &DVector<f64>, max: f64, guess: &[i8]) -> Option<DVector<f64>> {
+fn equality_solution(
+    p: &DMatrix<f64>,
+    q: &DVector<f64>,
+    max: f64,
+    guess: &[i8],
+) -> Option<DVector<f64>> {
     let free: Vec<usize> = (0..guess.len()).filter(|&i| guess[i] == 0).collect();
     let mut w = DVector::from_iterator(guess.len(), guess.iter().map(|&g| f64::from(g) * max));
     if !free.is_empty() {
