@@ -8,10 +8,10 @@ use flatflow_controller::ControllerService;
 use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::{EstimatorService, EstimatorStats};
-use flatflow_logger::{LoggerService, Recorder, RecorderStats};
+use flatflow_logger::{LoggerOutcome, LoggerService, Recorder};
 use flatflow_plant::{run_ticks, Plant, PlantStats};
 use flatflow_reference::ReferenceService;
-use flatflow_service::{ServiceError, ServiceOptions};
+use flatflow_service::{ServiceError, ServiceOptions, PUBLISHING_SERVICES};
 use flatflow_shaper::{PassThrough, ShaperService};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -33,8 +33,8 @@ pub struct RunSummary {
     pub plant: PlantStats,
     /// Estimator statistics.
     pub estimator: EstimatorStats,
-    /// What the logger recorded.
-    pub recorded: RecorderStats,
+    /// What the logger recorded, and whether it is everything the services published.
+    pub recorded: LoggerOutcome,
 }
 
 /// Metadata stored in every bag.
@@ -70,7 +70,7 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
     let (plant_r, est_r, rest, rec_r) = std::thread::scope(|s| {
-        let logger = s.spawn(|| logger.run_until(&stop));
+        let logger = s.spawn(|| logger.run(&PUBLISHING_SERVICES, &stop));
         let c = s.spawn(move || controller.run().map(|_| ()));
         let r = s.spawn(move || reference.run().map(|_| ()));
         let sh = s.spawn(move || shaper.run().map(|_| ()));

@@ -17,6 +17,7 @@ fn fmpc_flight_records_every_topic_with_consistent_counts() {
     let cfg = short_config(ControllerKind::Fmpc, false, 1);
     let bag_path = bag_in(&dir, "fmpc.mcap");
     let summary = run_inproc(&cfg, &bag_path, ServiceOptions::default()).unwrap();
+    assert!(summary.recorded.complete(), "logger lost messages: {:?}", summary.recorded);
     let bag = Bag::open(&bag_path).unwrap();
     assert!(!bag.truncated);
     let counts = bag.topics();
@@ -32,6 +33,7 @@ fn fmpc_flight_records_every_topic_with_consistent_counts() {
         (topics::COMMAND.name, ticks),
         (topics::CONTROLLER_DIAG.name, ticks),
         (topics::TIMING.name, ticks),
+        (topics::REPORT.name, 5),
     ];
     for (topic, n) in expect {
         assert_eq!(counts.get(topic).copied(), Some(n), "{topic}");

@@ -7,10 +7,12 @@
 #![deny(missing_docs)]
 
 mod codec;
+mod system;
 mod types;
 pub mod viz;
 
 pub use codec::{decode, decode_any, encode, encode_into, MsgError, CDR_LE_HEADER};
+pub use system::*;
 pub use types::*;
 
 use serde::{de::DeserializeOwned, Serialize};
@@ -79,9 +81,13 @@ pub mod topics {
     pub const CONTROLLER_DIAG: Topic<ControllerDiag> = Topic::new("/controller/diagnostics");
     /// Wall-clock timing of the controller, 10 Hz; excluded from determinism checks.
     pub const TIMING: Topic<Timing> = Topic::new("/diag/timing");
+    /// End-of-run publication counts, one per service.
+    pub const REPORT: Topic<Report> = Topic::new("/system/report");
+    /// Start-up handshake (not recorded).
+    pub const HELLO: Topic<Hello> = Topic::new("/system/hello");
 
     /// Every pipeline topic with its type name and schema, as the logger records them.
-    pub const ALL: [TopicInfo; 9] = [
+    pub const ALL: [TopicInfo; 10] = [
         TopicInfo::of(MEASUREMENT),
         TopicInfo::of(TRUE_STATE),
         TopicInfo::of(CLOCK),
@@ -91,6 +97,7 @@ pub mod topics {
         TopicInfo::of(COMMAND),
         TopicInfo::of(CONTROLLER_DIAG),
         TopicInfo::of(TIMING),
+        TopicInfo::of(REPORT),
     ];
 
     /// Topics whose content depends on the wall clock; determinism checks skip them.

@@ -126,6 +126,7 @@ pub struct ControllerService<B: Bus> {
     cmd_pub: B::Pub<msg::Command>,
     diag_pub: B::Pub<msg::ControllerDiag>,
     timing_pub: B::Pub<msg::Timing>,
+    report_pub: B::Pub<msg::Report>,
     opts: ServiceOptions,
 }
 
@@ -145,6 +146,7 @@ impl<B: Bus> ControllerService<B> {
             cmd_pub: bus.publisher(topics::COMMAND)?,
             diag_pub: bus.publisher(topics::CONTROLLER_DIAG)?,
             timing_pub: bus.publisher(topics::TIMING)?,
+            report_pub: bus.publisher(topics::REPORT)?,
             opts,
         })
     }
@@ -161,6 +163,12 @@ impl<B: Bus> ControllerService<B> {
                 return Err(self.timeout("clock", "plant"));
             };
             if c.phase == msg::PHASE_END {
+                let counts = [
+                    (topics::COMMAND.name, self.cmd_pub.published()),
+                    (topics::CONTROLLER_DIAG.name, self.diag_pub.published()),
+                    (topics::TIMING.name, self.timing_pub.published()),
+                ];
+                self.report_pub.publish(msg::Report::new("controller", c.header.stamp_ns, &counts))?;
                 return Ok(self.cmd_pub.published());
             }
             self.tick(c.tick, c.header.stamp_ns)?;

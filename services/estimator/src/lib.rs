@@ -26,6 +26,7 @@ pub struct EstimatorService<B: Bus> {
     meas_sub: B::Sub<msg::Measurement>,
     clock_sub: B::Sub<msg::Clock>,
     flat_pub: B::Pub<msg::FlatState>,
+    report_pub: B::Pub<msg::Report>,
     opts: ServiceOptions,
     last_stamp: Option<u64>,
     stats: EstimatorStats,
@@ -39,6 +40,7 @@ impl<B: Bus> EstimatorService<B> {
             meas_sub: bus.subscriber(topics::MEASUREMENT)?,
             clock_sub: bus.subscriber(topics::CLOCK)?,
             flat_pub: bus.publisher(topics::FLAT_STATE)?,
+            report_pub: bus.publisher(topics::REPORT)?,
             opts,
             last_stamp: None,
             stats: EstimatorStats::default(),
@@ -58,6 +60,8 @@ impl<B: Bus> EstimatorService<B> {
             }
             if let (Some(end), Some(last)) = (end_stamp, self.last_stamp) {
                 if last >= end {
+                    let counts = [(topics::FLAT_STATE.name, self.flat_pub.published())];
+                    self.report_pub.publish(msg::Report::new("estimator", end, &counts))?;
                     return Ok(self.stats);
                 }
             }

@@ -12,4 +12,4 @@ mod recorder;
 mod service;
 
 pub use recorder::{Recorder, RecorderError, RecorderOptions, RecorderStats, TopicCounts};
-pub use service::{LoggerError, LoggerService};
+pub use service::{LoggerError, LoggerOutcome, LoggerService, Shortfall};

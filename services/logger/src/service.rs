@@ -1,8 +1,11 @@
-//! The logger on the bus: one raw subscriber over every pipeline topic feeding a [`Recorder`].
+//! The logger on the bus: one raw subscriber over every recorded topic feeding a [`Recorder`],
+//! and the end-of-run rule: the bag is finished once every expected service has reported what
+//! it published and all of it has been recorded (or when told to stop).
 
 use crate::{Recorder, RecorderError, RecorderStats};
 use flatflow_bus::{Bus, BusError, RawSubscriber};
-use flatflow_msgs::topics;
+use flatflow_msgs::{decode, topics, Report};
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -17,36 +20,101 @@ pub enum LoggerError {
     Recorder(#[from] RecorderError),
 }
 
-/// The logger service, subscribed to every pipeline topic.
+/// A topic whose recorded count falls short of what its publisher reported.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Shortfall {
+    /// Topic.
+    pub topic: String,
+    /// Published, as reported.
+    pub reported: u64,
+    /// Recorded.
+    pub recorded: u64,
+}
+
+/// How the recording ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoggerOutcome {
+    /// What was recorded.
+    pub stats: RecorderStats,
+    /// Services that reported.
+    pub reported: Vec<String>,
+    /// Expected services that did not report.
+    pub silent: Vec<String>,
+    /// Topics with messages missing from the bag.
+    pub shortfalls: Vec<Shortfall>,
+}
+
+impl LoggerOutcome {
+    /// Every expected service reported and every reported message is in the bag.
+    pub fn complete(&self) -> bool {
+        self.silent.is_empty() && self.shortfalls.is_empty()
+    }
+}
+
+/// The logger service, subscribed to every recorded topic.
 pub struct LoggerService<B: Bus> {
     raw: B::Raw,
     recorder: Recorder,
+    reports: BTreeMap<String, Report>,
 }
 
 impl<B: Bus> LoggerService<B> {
     /// Subscribes to every topic of `topics::ALL`; records into `recorder`.
     pub fn new(bus: &B, recorder: Recorder) -> Result<Self, LoggerError> {
         let names: Vec<&'static str> = topics::ALL.iter().map(|t| t.name).collect();
-        Ok(Self {
-            raw: bus.raw_subscriber(&names)?,
-            recorder,
-        })
+        Ok(Self { raw: bus.raw_subscriber(&names)?, recorder, reports: BTreeMap::new() })
     }
 
-    /// Records until `stop` is set, then drains what is already queued and finishes the bag.
-    pub fn run_until(mut self, stop: &AtomicBool) -> Result<RecorderStats, LoggerError> {
+    /// Records until every service in `expected` has reported and everything it reported is
+    /// recorded, or until `stop` is set (then what is queued is drained). Finishes the bag.
+    pub fn run(mut self, expected: &[&str], stop: &AtomicBool) -> Result<LoggerOutcome, LoggerError> {
         loop {
             let stopping = stop.load(Ordering::SeqCst);
-            let wait = if stopping {
-                Duration::ZERO
-            } else {
-                Duration::from_millis(50)
-            };
+            let wait = if stopping { Duration::ZERO } else { Duration::from_millis(50) };
             match self.raw.recv_timeout(wait)? {
-                Some(sample) => self.recorder.record(sample.topic, &sample.bytes)?,
-                None if stopping => return Ok(self.recorder.finish()?),
+                Some(sample) => {
+                    if sample.topic == topics::REPORT.name {
+                        if let Ok(r) = decode::<Report>(&sample.bytes) {
+                            self.reports.insert(r.service().to_string(), r);
+                        }
+                    }
+                    self.recorder.record(sample.topic, &sample.bytes)?;
+                }
+                None if stopping => return self.finish(expected),
                 None => {}
             }
+            if self.outcome_so_far(expected).complete() {
+                return self.finish(expected);
+            }
         }
+    }
+
+    /// Periodic chunk flush, so that a SIGKILL loses at most what came since.
+    pub fn flush(&mut self) -> Result<(), LoggerError> {
+        Ok(self.recorder.flush()?)
+    }
+
+    fn outcome_so_far(&self, expected: &[&str]) -> LoggerOutcome {
+        let stats = self.recorder.stats();
+        let silent = expected.iter().filter(|s| !self.reports.contains_key(**s)).map(|s| s.to_string()).collect();
+        let shortfalls = self
+            .reports
+            .values()
+            .flat_map(Report::entries)
+            .filter_map(|(topic, reported)| {
+                let recorded = stats.recorded(topic);
+                (recorded < reported).then(|| Shortfall { topic: topic.to_string(), reported, recorded })
+            })
+            .collect();
+        LoggerOutcome { stats: stats.clone(), reported: self.reports.keys().cloned().collect(), silent, shortfalls }
+    }
+
+    fn finish(self, expected: &[&str]) -> Result<LoggerOutcome, LoggerError> {
+        let mut outcome = self.outcome_so_far(expected);
+        for s in &outcome.shortfalls {
+            tracing::warn!(topic = %s.topic, reported = s.reported, recorded = s.recorded, "messages missing from the bag");
+        }
+        outcome.stats = self.recorder.finish()?;
+        Ok(outcome)
     }
 }

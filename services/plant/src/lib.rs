@@ -31,6 +31,7 @@ pub struct Plant<B: Bus> {
     truth_pub: B::Pub<msg::TrueState>,
     clock_pub: B::Pub<msg::Clock>,
     cmd_sub: B::Sub<msg::Command>,
+    report_pub: B::Pub<msg::Report>,
     n_ticks: u64,
     meas_per_tick: u64,
     steps_per_meas: u64,
@@ -61,6 +62,7 @@ impl<B: Bus> Plant<B> {
             truth_pub: bus.publisher(topics::TRUE_STATE)?,
             clock_pub: bus.publisher(topics::CLOCK)?,
             cmd_sub: bus.subscriber(topics::COMMAND)?,
+            report_pub: bus.publisher(topics::REPORT)?,
             n_ticks,
             meas_per_tick,
             steps_per_meas: (v.physics_hz / v.measurement_hz).round() as u64,
@@ -94,6 +96,12 @@ impl<B: Bus> Plant<B> {
             phase: msg::PHASE_END,
         };
         self.clock_pub.publish(end)?;
+        let counts = [
+            (topics::MEASUREMENT.name, self.meas_pub.published()),
+            (topics::TRUE_STATE.name, self.truth_pub.published()),
+            (topics::CLOCK.name, self.clock_pub.published()),
+        ];
+        self.report_pub.publish(msg::Report::new("plant", end.header.stamp_ns, &counts))?;
         Ok(self.stats)
     }
 

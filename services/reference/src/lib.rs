@@ -14,6 +14,7 @@ pub struct ReferenceService<B: Bus> {
     len: usize,
     clock_sub: B::Sub<msg::Clock>,
     ref_pub: B::Pub<msg::ReferenceWindow>,
+    report_pub: B::Pub<msg::Report>,
     opts: ServiceOptions,
 }
 
@@ -38,6 +39,7 @@ impl<B: Bus> ReferenceService<B> {
             len,
             clock_sub: bus.subscriber(topics::CLOCK)?,
             ref_pub: bus.publisher(topics::REFERENCE_RAW)?,
+            report_pub: bus.publisher(topics::REPORT)?,
             opts,
         })
     }
@@ -70,7 +72,10 @@ impl<B: Bus> ReferenceService<B> {
                 });
             };
             if c.phase == msg::PHASE_END {
-                return Ok(self.ref_pub.published());
+                let n = self.ref_pub.published();
+                let counts = [(topics::REFERENCE_RAW.name, n)];
+                self.report_pub.publish(msg::Report::new("reference", c.header.stamp_ns, &counts))?;
+                return Ok(n);
             }
             let w = self.window(c.tick, c.header.stamp_ns);
             self.ref_pub.publish(w)?;

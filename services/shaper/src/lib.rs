@@ -28,6 +28,7 @@ pub struct ShaperService<B: Bus, S: Shaper> {
     raw_sub: B::Sub<msg::ReferenceWindow>,
     clock_sub: B::Sub<msg::Clock>,
     out_pub: B::Pub<msg::ReferenceWindow>,
+    report_pub: B::Pub<msg::Report>,
     opts: ServiceOptions,
 }
 
@@ -39,23 +40,27 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
             raw_sub: bus.subscriber(topics::REFERENCE_RAW)?,
             clock_sub: bus.subscriber(topics::CLOCK)?,
             out_pub: bus.publisher(topics::REFERENCE_SHAPED)?,
+            report_pub: bus.publisher(topics::REPORT)?,
             opts,
         })
     }
 
     /// Shapes every raw window of ticks 0..END. Returns windows published.
     pub fn run(mut self) -> Result<u64, ServiceError> {
-        let mut end_tick = None;
+        let mut end: Option<(u64, u64)> = None;
         let mut next_tick = 0;
         let mut silent = std::time::Duration::ZERO;
         loop {
             while let Some(c) = self.clock_sub.try_recv()? {
                 if c.phase == msg::PHASE_END {
-                    end_tick = Some(c.tick);
+                    end = Some((c.tick, c.header.stamp_ns));
                 }
             }
-            if end_tick.is_some_and(|end| next_tick >= end) {
-                return Ok(self.out_pub.published());
+            if let Some((_, stamp)) = end.filter(|(end_tick, _)| next_tick >= *end_tick) {
+                let n = self.out_pub.published();
+                let counts = [(topics::REFERENCE_SHAPED.name, n)];
+                self.report_pub.publish(msg::Report::new("shaper", stamp, &counts))?;
+                return Ok(n);
             }
             let poll = std::time::Duration::from_millis(20).min(self.opts.timeout);
             let Some(raw) = self.raw_sub.recv_timeout(poll)? else {

@@ -1,0 +1,152 @@
+//! System messages: the start-up handshake and the end-of-run publication counts.
+
+use crate::{Message, SeqStamp};
+use serde::{Deserialize, Serialize};
+
+#[cfg(feature = "iceoryx2")]
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Longest service name a [`Hello`] or [`Report`] carries.
+pub const SERVICE_NAME_LEN: usize = 16;
+/// Longest topic name a [`TopicCount`] carries.
+pub const TOPIC_NAME_LEN: usize = 32;
+/// Most topics one [`Report`] lists.
+pub const MAX_REPORTED_TOPICS: usize = 4;
+
+/// NUL-padded copy of `s`, cut at `N` bytes.
+pub fn fixed_name<const N: usize>(s: &str) -> [u8; N] {
+    let mut out = [0u8; N];
+    for (o, b) in out.iter_mut().zip(s.bytes()) {
+        *o = b;
+    }
+    out
+}
+
+/// The text of a NUL-padded name (invalid UTF-8 shows as an empty string).
+pub fn name_str(bytes: &[u8]) -> &str {
+    let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+    std::str::from_utf8(&bytes[..end]).unwrap_or("")
+}
+
+/// A service announcing itself at start-up.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/Hello"))]
+pub struct Hello {
+    /// Header (stamp 0: sent before simulated time starts).
+    pub header: SeqStamp,
+    /// Service name.
+    pub service: [u8; SERVICE_NAME_LEN],
+}
+
+impl Hello {
+    /// A hello from `service`.
+    pub fn from(service: &str) -> Self {
+        Self { header: SeqStamp::default(), service: fixed_name(service) }
+    }
+    /// The service name.
+    pub fn service(&self) -> &str {
+        name_str(&self.service)
+    }
+}
+
+/// Messages published on one topic.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/TopicCount"))]
+pub struct TopicCount {
+    /// Topic name.
+    pub topic: [u8; TOPIC_NAME_LEN],
+    /// Messages published.
+    pub published: u64,
+}
+
+/// What a service published over the run, sent once when it ends.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/Report"))]
+pub struct Report {
+    /// Header (stamp: end of the run).
+    pub header: SeqStamp,
+    /// Service name.
+    pub service: [u8; SERVICE_NAME_LEN],
+    /// Valid entries of `counts`.
+    pub len: u32,
+    /// Per-topic counts.
+    pub counts: [TopicCount; MAX_REPORTED_TOPICS],
+}
+
+impl Report {
+    /// A report of `service` at `stamp_ns`; topics beyond the capacity are dropped.
+    pub fn new(service: &str, stamp_ns: u64, counts: &[(&str, u64)]) -> Self {
+        let mut r = Self { header: SeqStamp::at(stamp_ns), service: fixed_name(service), ..Default::default() };
+        for (slot, (topic, n)) in r.counts.iter_mut().zip(counts) {
+            *slot = TopicCount { topic: fixed_name(topic), published: *n };
+            r.len += 1;
+        }
+        r
+    }
+    /// The service name.
+    pub fn service(&self) -> &str {
+        name_str(&self.service)
+    }
+    /// (topic, published) pairs.
+    pub fn entries(&self) -> impl Iterator<Item = (&str, u64)> {
+        self.counts.iter().take(self.len as usize).map(|c| (name_str(&c.topic), c.published))
+    }
+}
+
+macro_rules! system_message {
+    ($ty:ident, $schema:expr) => {
+        impl Message for $ty {
+            const TYPE_NAME: &'static str = concat!("flatflow_msgs/msg/", stringify!($ty));
+            const SCHEMA: &'static str = $schema;
+            fn header(&self) -> &SeqStamp {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut SeqStamp {
+                &mut self.header
+            }
+            fn floats(&self) -> Vec<f64> {
+                Vec::new()
+            }
+        }
+    };
+}
+
+system_message!(
+    Hello,
+    concat!(
+        include_str!("../../../schemas/Hello.msg"),
+        "\n================================================================================\nMSG: flatflow_msgs/SeqStamp\n",
+        include_str!("../../../schemas/SeqStamp.msg")
+    )
+);
+system_message!(
+    Report,
+    concat!(
+        include_str!("../../../schemas/Report.msg"),
+        "\n================================================================================\nMSG: flatflow_msgs/SeqStamp\n",
+        include_str!("../../../schemas/SeqStamp.msg"),
+        "\n================================================================================\nMSG: flatflow_msgs/TopicCount\n",
+        include_str!("../../../schemas/TopicCount.msg")
+    )
+);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_reports_list_their_topics() {
+        assert_eq!(Hello::from("controller").service(), "controller");
+        assert_eq!(name_str(&fixed_name::<4>("toolong")), "tool");
+        let r = Report::new("plant", 7, &[("/plant/measurement", 701), ("/plant/clock", 71)]);
+        assert_eq!(r.entries().collect::<Vec<_>>(), vec![("/plant/measurement", 701), ("/plant/clock", 71)]);
+        let back: Report = crate::decode(&crate::encode(&r)).unwrap();
+        assert_eq!(back, r);
+    }
+}
