@@ -73,8 +73,9 @@ fn same_seed_same_bag_different_seed_different_bag() {
         Bag::open(&p).unwrap()
     };
     let (a, b, c) = (run(5, "a.mcap"), run(5, "b.mcap"), run(6, "c.mcap"));
-    // Per topic, in order: threads interleave topics differently from run to run, but every
-    // topic's message sequence must be identical to the byte.
+    // Per topic: threads interleave topics (and the publishers of a shared topic such as
+    // /system/report) differently from run to run, but every topic's messages must be
+    // identical to the byte. Sorting by (stamp, bytes) keeps a single publisher's order.
     let content = |bag: &Bag| {
         let mut per_topic: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
         for m in bag
