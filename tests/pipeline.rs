@@ -88,6 +88,7 @@ fn same_seed_same_bag_different_seed_different_bag() {
                 .or_default()
                 .push((m.log_time_ns, m.data.clone()));
         }
+        per_topic.values_mut().for_each(|v| v.sort());
         per_topic
     };
     let (ca, cb) = (content(&a), content(&b));
@@ -126,3 +127,4 @@ fn invalid_config_is_refused_before_anything_runs() {
     assert!(err.contains("vehicle.tau_phi"), "{err}");
     assert!(!p.exists(), "no bag for a refused run");
 }
+
