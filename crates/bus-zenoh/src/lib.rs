@@ -1,0 +1,145 @@
+//! zenoh backend of the flatflow bus: CDR messages over TCP, within a host or across machines.
+//!
+//! # Key expressions and payloads
+//! A topic `/plant/measurement` in namespace `<ns>` is the key expression
+//! `flatflow/<ns>/plant/measurement` (the topic without its leading slash, after
+//! `flatflow/<ns>`); the logger of another tool can subscribe to `flatflow/<ns>/**`.
+//! Payloads are the CDR bytes of `flatflow_msgs::encode` (encapsulation header included,
+//! encoding `application/cdr`): the same bytes the bag stores.
+//!
+//! # Connecting
+//! [`ZenohOptions`] (mode, connect, listen, multicast scouting, namespace) maps onto a
+//! `zenoh::Config`; see its documentation for one host (peers) and several machines
+//! (clients of a router). Multicast scouting is off by default.
+//!
+//! # Delivery: nothing is lost in lock-step
+//! - Publishers are reliable (zenoh's default `Reliability::Reliable`; the links are TCP)
+//!   with `CongestionControl::Block`: a full transmission queue blocks `publish` instead of
+//!   dropping the message.
+//! - Every typed subscriber has a FIFO handler of [`QUEUE_DEPTH`] = 256 samples (the raw
+//!   subscriber one such queue for all its topics). A full queue blocks the zenoh thread
+//!   delivering into it: for a publisher in the same session that is the publisher's own
+//!   thread (it blocks until the subscriber reads); for a remote publisher it is the link's
+//!   receive task, so backpressure travels over TCP to the publisher, whose `publish` blocks.
+//!   A remote publisher blocked for more than 5 s (zenoh's
+//!   `transport/link/tx/queue/congestion_control/block/wait_before_close`) closes its session
+//!   to that peer: messages are then lost, and the peer must reconnect.
+//! - A subscriber sees what is published after its declaration has reached the publisher's
+//!   session: immediately in one session, after a round trip across sessions.
+//!   [`ZenohPublisher::wait_for_subscribers`] waits for that.
+//!
+//! # Validation
+//! Typed subscribers decode with `flatflow_msgs::decode` (encapsulation, length, type, every
+//! float finite). Malformed samples (garbage bytes, another type, NaN) are skipped and
+//! counted in [`Subscriber::rejected`], with one `tracing::warn!` per subscriber; they never
+//! panic. The raw subscriber passes the bytes through untouched: the logger decodes them
+//! and counts its own rejections per topic.
+//!
+//! # Threads
+//! Only zenoh's sync API (`zenoh::Wait`) is used: services are plain threads. zenoh runs its
+//! own tokio runtime internally; do not call into this crate from inside an async runtime.
+#![deny(missing_docs)]
+
+mod options;
+mod ports;
+
+pub use options::{Mode, ZenohOptions};
+pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
+
+use flatflow_bus::{Bus, BusError};
+use flatflow_msgs::{Message, Topic};
+use std::sync::Arc;
+use zenoh::{Session, Wait};
+
+#[cfg(doc)]
+use flatflow_bus::Subscriber;
+
+/// The zenoh bus: one zenoh session, cheap to clone.
+#[derive(Clone)]
+pub struct ZenohBus {
+    session: Session,
+    prefix: Arc<str>,
+}
+
+pub(crate) fn backend(what: String) -> BusError {
+    BusError::Backend {
+        backend: "zenoh",
+        what,
+    }
+}
+
+impl ZenohBus {
+    /// Opens a zenoh session with these options.
+    pub fn open(options: &ZenohOptions) -> Result<Self, BusError> {
+        let prefix = namespace_prefix(&options.namespace)?;
+        let config = options.to_config()?;
+        let session = zenoh::open(config)
+            .wait()
+            .map_err(|e| backend(format!("open: {e}")))?;
+        Ok(Self {
+            session,
+            prefix: prefix.into(),
+        })
+    }
+
+    /// The zenoh session (for raw puts, diagnostics).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// The key expression of a topic: `flatflow/<namespace>/<topic without leading />`.
+    pub fn key_expr(&self, topic: &str) -> String {
+        format!("{}/{}", self.prefix, topic.trim_start_matches('/'))
+    }
+}
+
+/// `flatflow/<namespace>`, checked to be a valid key expression without wildcards.
+fn namespace_prefix(namespace: &str) -> Result<String, BusError> {
+    let prefix = format!("flatflow/{namespace}");
+    let bad = || {
+        backend(format!(
+            "namespace {namespace:?} is not a plain key expression"
+        ))
+    };
+    if namespace.contains(['*', '$', '?', '#']) {
+        return Err(bad());
+    }
+    zenoh::key_expr::KeyExpr::try_from(prefix.as_str()).map_err(|_| bad())?;
+    Ok(prefix)
+}
+
+impl Bus for ZenohBus {
+    type Pub<M: Message> = ZenohPublisher<M>;
+    type Sub<M: Message> = ZenohSubscriber<M>;
+    type Raw = ZenohRaw;
+
+    fn backend(&self) -> &'static str {
+        "zenoh"
+    }
+
+    fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Self::Pub<M>, BusError> {
+        ZenohPublisher::new(&self.session, self.key_expr(topic.name), topic)
+    }
+
+    fn subscriber<M: Message>(&self, topic: Topic<M>) -> Result<Self::Sub<M>, BusError> {
+        ZenohSubscriber::new(&self.session, self.key_expr(topic.name), topic)
+    }
+
+    fn raw_subscriber(&self, topics: &[&'static str]) -> Result<Self::Raw, BusError> {
+        let keyed: Vec<_> = topics.iter().map(|&t| (t, self.key_expr(t))).collect();
+        ZenohRaw::new(&self.session, &keyed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn namespaces_must_be_plain_key_expressions() {
+        assert_eq!(namespace_prefix("lab/run1").unwrap(), "flatflow/lab/run1");
+        for bad in ["", "a//b", "*", "a/**", "x$y", "a/"] {
+            assert!(namespace_prefix(bad).is_err(), "{bad:?}");
+        }
+    }
+}

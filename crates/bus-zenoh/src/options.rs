@@ -1,0 +1,130 @@
+//! How a zenoh bus connects: [`ZenohOptions`], mapped onto a `zenoh::Config`.
+
+use crate::backend;
+use flatflow_bus::BusError;
+use serde_json::json;
+
+/// Role of the session in the zenoh network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Mode {
+    /// Talks directly to the peers it connects to or that connect to it (one host).
+    #[default]
+    Peer,
+    /// Talks only through the router (or peer) it connects to (several machines).
+    Client,
+}
+
+impl Mode {
+    /// zenoh's name for the mode.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Peer => "peer",
+            Mode::Client => "client",
+        }
+    }
+}
+
+/// Settings of the zenoh bus, in the shape of the zenoh examples' `CommonArgs`.
+///
+/// - One host: every service in [`Mode::Peer`]; one of them listens on a fixed endpoint
+///   (`tcp/127.0.0.1:7447`) and the others connect to it. Gossip scouting (zenoh's default,
+///   over the links already open) then lets the peers find each other; no multicast needed.
+/// - Several machines or containers: every service in [`Mode::Client`] with `connect` set to
+///   a zenoh router (`zenohd`, `tcp/<router-host>:7447`). Docker networks carry no UDP
+///   multicast, which is why multicast scouting is off by default.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ZenohOptions {
+    /// Peer or client; default peer.
+    pub mode: Mode,
+    /// Endpoints to connect to, e.g. `tcp/127.0.0.1:7447`; default none. A peer keeps
+    /// retrying in the background; a client fails to open when none is reachable.
+    pub connect: Vec<String>,
+    /// Endpoints to listen on; empty keeps zenoh's default (peer: `tcp/[::]:0`, a free port
+    /// on every interface; client: none).
+    pub listen: Vec<String>,
+    /// UDP multicast scouting (discovery on the LAN); default false.
+    pub multicast_scouting: bool,
+    /// Namespace of the key expressions (`flatflow/<namespace>/...`); default `default`.
+    pub namespace: String,
+}
+
+impl Default for ZenohOptions {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Peer,
+            connect: Vec::new(),
+            listen: Vec::new(),
+            multicast_scouting: false,
+            namespace: "default".into(),
+        }
+    }
+}
+
+impl ZenohOptions {
+    /// The zenoh configuration these options describe (zenoh's defaults elsewhere).
+    pub fn to_config(&self) -> Result<zenoh::Config, BusError> {
+        let mut config = zenoh::Config::default();
+        set(&mut config, "mode", json!(self.mode.as_str()))?;
+        if !self.connect.is_empty() {
+            set(&mut config, "connect/endpoints", json!(self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set(&mut config, "listen/endpoints", json!(self.listen))?;
+        }
+        set(
+            &mut config,
+            "scouting/multicast/enabled",
+            json!(self.multicast_scouting),
+        )?;
+        Ok(config)
+    }
+}
+
+fn set(config: &mut zenoh::Config, key: &str, value: serde_json::Value) -> Result<(), BusError> {
+    config
+        .insert_json5(key, &value.to_string())
+        .map_err(|e| backend(format!("config {key} = {value}: {e}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_a_peer_without_multicast() {
+        let c = ZenohOptions::default().to_config().unwrap();
+        assert_eq!(c.get_json("mode").unwrap(), "\"peer\"");
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+    }
+
+    #[test]
+    fn options_map_onto_the_config() {
+        let options = ZenohOptions {
+            mode: Mode::Client,
+            connect: vec!["tcp/10.0.0.1:7447".into()],
+            listen: vec!["tcp/127.0.0.1:7448".into()],
+            multicast_scouting: true,
+            namespace: "x".into(),
+        };
+        let c = options.to_config().unwrap();
+        assert_eq!(c.get_json("mode").unwrap(), "\"client\"");
+        assert_eq!(
+            c.get_json("connect/endpoints").unwrap(),
+            "[\"tcp/10.0.0.1:7447\"]"
+        );
+        assert_eq!(
+            c.get_json("listen/endpoints").unwrap(),
+            "[\"tcp/127.0.0.1:7448\"]"
+        );
+        assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "true");
+    }
+
+    #[test]
+    fn bad_endpoints_are_errors() {
+        let options = ZenohOptions {
+            connect: vec!["nonsense".into()],
+            ..Default::default()
+        };
+        assert!(options.to_config().is_err());
+    }
+}

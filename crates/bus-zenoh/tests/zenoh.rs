@@ -1,0 +1,197 @@
+//! The shared conformance suite and the zenoh-specific cases: malformed payloads put on a
+//! topic, and two sessions talking over TCP on the loopback. Every test has its own session
+//! and namespace, so tests run in parallel.
+
+use flatflow_bus::{Bus, Publisher, RawSubscriber, Subscriber};
+use flatflow_bus_zenoh::{Mode, ZenohBus, ZenohOptions};
+use flatflow_msgs::{encode, topics, Clock, Command};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+use zenoh::Wait;
+
+const WAIT: Duration = Duration::from_secs(5);
+
+fn namespace() -> String {
+    static N: AtomicU64 = AtomicU64::new(0);
+    format!(
+        "test-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+/// A peer listening on a free loopback port only, reachable by nobody else.
+fn make_bus() -> ZenohBus {
+    let options = ZenohOptions {
+        listen: vec!["tcp/127.0.0.1:0".into()],
+        namespace: namespace(),
+        ..Default::default()
+    };
+    ZenohBus::open(&options).expect("zenoh session")
+}
+
+flatflow_bus::conformance_suite!(make_bus());
+
+fn put(bus: &ZenohBus, topic: &str, bytes: Vec<u8>) {
+    bus.session()
+        .put(bus.key_expr(topic), bytes)
+        .wait()
+        .unwrap();
+}
+
+#[test]
+fn key_expressions_follow_the_namespace() {
+    let bus = make_bus();
+    let key = bus.key_expr(topics::MEASUREMENT.name);
+    assert!(
+        key.starts_with("flatflow/test-") && key.ends_with("/plant/measurement"),
+        "{key}"
+    );
+}
+
+#[test]
+fn malformed_payloads_are_rejected_and_counted() {
+    let bus = make_bus();
+    let mut sub = bus.subscriber(topics::COMMAND).unwrap();
+    let topic = topics::COMMAND.name;
+    put(&bus, topic, b"not cdr at all".to_vec());
+    put(&bus, topic, Vec::new());
+    put(
+        &bus,
+        topic,
+        encode(&Command {
+            zd_cmd_mps: f64::NAN,
+            ..Default::default()
+        }),
+    );
+    put(
+        &bus,
+        topic,
+        encode(&Clock {
+            tick: 3,
+            ..Default::default()
+        }),
+    );
+    let mut publ = bus.publisher(topics::COMMAND).unwrap();
+    publ.publish(Command {
+        tick: 5,
+        ..Default::default()
+    })
+    .unwrap();
+    let got = sub.recv_timeout(WAIT).unwrap().expect("the valid command");
+    assert_eq!(got.tick, 5);
+    assert_eq!(sub.rejected(), 4);
+}
+
+#[test]
+fn raw_subscriber_passes_bytes_through() {
+    let bus = make_bus();
+    let mut raw = bus.raw_subscriber(&[topics::COMMAND.name]).unwrap();
+    put(&bus, topics::COMMAND.name, b"garbage".to_vec());
+    let r = raw.recv_timeout(WAIT).unwrap().expect("raw sample");
+    assert_eq!(
+        (r.topic, r.bytes.as_slice()),
+        (topics::COMMAND.name, &b"garbage"[..])
+    );
+}
+
+#[test]
+fn bad_namespaces_are_refused() {
+    let options = ZenohOptions {
+        namespace: "a/*".into(),
+        ..Default::default()
+    };
+    assert!(ZenohBus::open(&options).is_err());
+}
+
+fn free_port() -> u16 {
+    let probe = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    probe.local_addr().unwrap().port()
+}
+
+/// Session A listens on a loopback port; session B connects to it in `mode`, scouting off.
+fn two_sessions(mode: Mode) -> (ZenohBus, ZenohBus) {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let namespace = namespace();
+    let a = ZenohOptions {
+        listen: vec![endpoint.clone()],
+        namespace: namespace.clone(),
+        ..Default::default()
+    };
+    let b = ZenohOptions {
+        mode,
+        connect: vec![endpoint],
+        namespace,
+        ..Default::default()
+    };
+    let a = ZenohBus::open(&a).expect("listening session");
+    let b = ZenohBus::open(&b).expect("connecting session");
+    (a, b)
+}
+
+/// Lock-step across the two sessions: nothing lost, order kept.
+fn lock_step_across(a: &ZenohBus, b: &ZenohBus) {
+    let mut ticks_in = b.subscriber(topics::CLOCK).unwrap();
+    let mut answers = b.publisher(topics::COMMAND).unwrap();
+    let mut answers_in = a.subscriber(topics::COMMAND).unwrap();
+    let mut ticks_out = a.publisher(topics::CLOCK).unwrap();
+    assert!(
+        ticks_out.wait_for_subscribers(WAIT).unwrap(),
+        "B's subscriber reached A"
+    );
+    assert!(
+        answers.wait_for_subscribers(WAIT).unwrap(),
+        "A's subscriber reached B"
+    );
+    for t in 0..50 {
+        ticks_out
+            .publish(Clock {
+                tick: t,
+                ..Default::default()
+            })
+            .unwrap();
+        let c = ticks_in.recv_timeout(WAIT).unwrap().expect("tick over TCP");
+        assert_eq!((c.tick, c.header.seq), (t, t));
+        answers
+            .publish(Command {
+                tick: c.tick,
+                ..Default::default()
+            })
+            .unwrap();
+        let r = answers_in
+            .recv_timeout(WAIT)
+            .unwrap()
+            .expect("answer over TCP");
+        assert_eq!(r.tick, t);
+    }
+}
+
+#[test]
+fn two_sessions_peer_connects_to_peer() {
+    let (a, b) = two_sessions(Mode::Peer);
+    lock_step_across(&a, &b);
+}
+
+#[test]
+fn two_sessions_client_connects_to_peer() {
+    let (a, b) = two_sessions(Mode::Client);
+    lock_step_across(&a, &b);
+}
+
+#[test]
+fn burst_across_sessions_arrives_whole() {
+    let (a, b) = two_sessions(Mode::Peer);
+    let mut sub = b.subscriber(topics::CLOCK).unwrap();
+    let mut publ = a.publisher(topics::CLOCK).unwrap();
+    assert!(publ.wait_for_subscribers(WAIT).unwrap());
+    for t in 0..200 {
+        publ.publish(Clock {
+            tick: t,
+            ..Default::default()
+        })
+        .unwrap();
+    }
+    for t in 0..200 {
+        assert_eq!(sub.recv_timeout(WAIT).unwrap().map(|c| c.tick), Some(t));
+    }
+}
