@@ -2,5 +2,7 @@
 //! committed config files, the in-process pipeline, and the experiment grid.
 #![deny(missing_docs)]
 
+pub mod launch;
 pub mod pipeline;
+pub mod process;
 pub mod setup;

@@ -4,6 +4,7 @@ mod analyze;
 mod experiment;
 mod identify;
 mod run;
+mod service;
 mod trajectory;
 
 use anyhow::Result;
@@ -33,6 +34,8 @@ enum Command {
     /// Trajectory tools.
     #[command(subcommand)]
     Trajectory(trajectory::TrajectoryCommand),
+    /// Run one service as its own process (what `run --transport` starts for you).
+    Service(service::ServiceArgs),
 }
 
 /// Dispatches a parsed command line.
@@ -43,6 +46,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Analyze(a) => analyze::main(a),
         Command::Identify(a) => identify::main(a),
         Command::Trajectory(c) => trajectory::main(c),
+        Command::Service(a) => service::main(a),
     }
 }
 

@@ -2,7 +2,13 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use flatflow::pipeline::{run_inproc, RunSummary};
+use super::service::TransportArg;
+use flatflow::launch::{run_processes, LaunchOptions};
+use flatflow::pipeline::run_inproc;
+use flatflow_core::config::RunConfig;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use flatflow::setup::{build, RunChoice};
 use flatflow_analysis::{analyze_bag, write_report, AnalyzeOptions};
 use flatflow_core::config::{ControllerKind, ShaperKind};
@@ -132,6 +138,10 @@ pub struct RunArgs {
     /// Noise and gust seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// How the services talk: separate processes over iceoryx2 (one host) or zenoh, or
+    /// threads of this process (inproc).
+    #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
+    pub transport: TransportArg,
     /// Output bag [default: bags/<trajectory>-<method>-s<seed>.mcap].
     #[arg(long, value_name = "FILE")]
     pub bag: Option<PathBuf>,
@@ -165,8 +175,10 @@ pub fn main(a: RunArgs) -> Result<()> {
         .bag
         .clone()
         .unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
-    let summary = run_inproc(&cfg, &bag, a.flight.service_options())?;
+    let wall_s = fly(&cfg, &bag, a.transport, &a.flight)?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
+    let m = &analysis.metrics;
+    let summary = Flight { bag: bag.clone(), transport: a.transport, ticks: m.controller_ticks as u64, sim_s: m.controller_ticks as f64 / cfg.controller.rate_hz, wall_s };
     let report_dir = a
         .report
         .clone()
@@ -181,6 +193,28 @@ fn stem(p: &std::path::Path) -> String {
     p.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "run".into())
+}
+
+/// One flight over the chosen transport; returns its wall time.
+pub fn fly(cfg: &RunConfig, bag: &Path, transport: TransportArg, flight: &FlightArgs) -> Result<f64> {
+    if transport == TransportArg::Inproc {
+        return Ok(run_inproc(cfg, bag, flight.service_options())?.wall_s);
+    }
+    let interrupted = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, interrupted.clone()).context("installing the signal handler")?;
+    }
+    let o = LaunchOptions { transport: transport.into(), service: flight.service_options(), namespace: None, ready_timeout: Duration::from_secs(30), exe: None };
+    Ok(run_processes(cfg, bag, &o, interrupted)?.wall_s)
+}
+
+/// What is printed about a flight.
+struct Flight {
+    bag: PathBuf,
+    transport: TransportArg,
+    ticks: u64,
+    sim_s: f64,
+    wall_s: f64,
 }
 
 /// bags/<trajectory>-<label>-s<seed>.mcap with a file-name-safe label.
@@ -199,14 +233,14 @@ pub fn default_bag(trajectory: &str, label: &str, seed: u64) -> PathBuf {
 }
 
 fn print_summary(
-    s: &RunSummary,
+    s: &Flight,
     m: &flatflow_analysis::RunMetrics,
     report: &std::path::Path,
     json: bool,
 ) -> Result<()> {
     if json {
         let v = serde_json::json!({
-            "bag": s.bag, "ticks": s.ticks, "sim_s": s.sim_s, "wall_s": s.wall_s,
+            "bag": s.bag, "transport": format!("{:?}", s.transport).to_lowercase(), "ticks": s.ticks, "sim_s": s.sim_s, "wall_s": s.wall_s,
             "realtime_factor": s.sim_s / s.wall_s.max(1e-9), "metrics": m, "report": report,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);

@@ -1,0 +1,126 @@
+//! `flatflow service <name>`: one service as its own process (what the launcher starts, and
+//! what a user starts by hand on any machine).
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use flatflow::process::{run_service, ProcessOptions, ServiceKind, Transport};
+use flatflow_bus_zenoh::{Mode, ZenohOptions};
+use flatflow_core::config::RunConfig;
+use flatflow_service::ServiceOptions;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Transport on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TransportArg {
+    /// Threads of one process (only for `flatflow run`).
+    Inproc,
+    /// Zero-copy shared memory, one host.
+    Iceoryx2,
+    /// zenoh over TCP, any number of machines.
+    Zenoh,
+}
+
+impl From<TransportArg> for Transport {
+    fn from(t: TransportArg) -> Self {
+        match t {
+            TransportArg::Inproc => Transport::Inproc,
+            TransportArg::Iceoryx2 => Transport::Iceoryx2,
+            TransportArg::Zenoh => Transport::Zenoh,
+        }
+    }
+}
+
+/// zenoh session role.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// Peer (one host; connect to one peer, gossip finds the rest).
+    Peer,
+    /// Client of a router (several machines).
+    Client,
+}
+
+/// Bus arguments shared by every service process.
+#[derive(Debug, Clone, Args)]
+pub struct BusArgs {
+    /// Transport.
+    #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
+    pub transport: TransportArg,
+    /// Namespace: every service of one run must use the same.
+    #[arg(long, default_value = "default")]
+    pub namespace: String,
+    /// zenoh: peer or client.
+    #[arg(long, value_enum, default_value_t = ModeArg::Peer)]
+    pub mode: ModeArg,
+    /// zenoh: endpoints to connect to (e.g. tcp/10.0.0.1:7447); repeatable.
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// zenoh: endpoints to listen on; repeatable.
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// zenoh: UDP multicast scouting (off: Docker and many networks drop multicast).
+    #[arg(long)]
+    pub multicast_scouting: bool,
+}
+
+impl BusArgs {
+    /// The zenoh options these arguments describe.
+    pub fn zenoh(&self) -> ZenohOptions {
+        ZenohOptions {
+            mode: match self.mode {
+                ModeArg::Peer => Mode::Peer,
+                ModeArg::Client => Mode::Client,
+            },
+            connect: self.connect.clone(),
+            listen: self.listen.clone(),
+            multicast_scouting: self.multicast_scouting,
+            namespace: self.namespace.clone(),
+        }
+    }
+}
+
+/// `flatflow service`.
+#[derive(Debug, Clone, Args)]
+pub struct ServiceArgs {
+    /// plant, estimator, reference, shaper, controller or logger.
+    pub name: ServiceKind,
+    /// Run configuration (TOML, as stored in every bag's metadata).
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    #[command(flatten)]
+    pub bus: BusArgs,
+    /// Seconds a lock-step wait may last.
+    #[arg(long, default_value_t = 10.0)]
+    pub timeout: f64,
+    /// Logger: the bag to write.
+    #[arg(long, value_name = "FILE")]
+    pub bag: Option<PathBuf>,
+    /// Plant: services to wait for before the first tick [default: all five others].
+    #[arg(long, value_delimiter = ',')]
+    pub expect: Option<Vec<ServiceKind>>,
+    /// Plant: pause after the handshake for subscriptions to spread, ms.
+    #[arg(long, default_value_t = 200)]
+    pub startup_grace_ms: u64,
+}
+
+/// Runs the service until the end of the run.
+pub fn main(a: ServiceArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&a.config).with_context(|| format!("cannot read {}", a.config.display()))?;
+    let cfg = RunConfig::from_toml(&text, &a.config.display().to_string())?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
+    }
+    let expect = a.expect.clone().unwrap_or_else(|| ServiceKind::ALL.into_iter().filter(|k| *k != ServiceKind::Plant).collect());
+    let o = ProcessOptions {
+        transport: a.bus.transport.into(),
+        zenoh: a.bus.zenoh(),
+        service: ServiceOptions { timeout: Duration::from_secs_f64(a.timeout.clamp(0.1, 3600.0)) },
+        bag: a.bag.clone(),
+        expect,
+        startup_grace: Duration::from_millis(a.startup_grace_ms),
+    };
+    run_service(a.name, &cfg, &o, &stop).with_context(|| format!("{} service", a.name.name()))
+}

@@ -1,0 +1,236 @@
+//! The launcher: every service as a child process of `flatflow run --transport ...`.
+//!
+//! It writes the run configuration to a file every child reads, starts the logger, estimator,
+//! reference, shaper and controller, waits for each to print `READY`, then starts the plant
+//! (which waits for their hellos). It forwards Ctrl-C / SIGTERM to the children, reports which
+//! child failed and why (its exit status and the end of its stderr), and ends every child it
+//! started, whatever happens.
+
+use crate::process::{ServiceKind, Transport};
+use anyhow::{anyhow, bail, Context, Result};
+use flatflow_core::config::RunConfig;
+use flatflow_service::ServiceOptions;
+use nix::sys::signal::{kill, Signal};
+use nix::unistd::Pid;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::time::{Duration, Instant};
+
+/// What a multi-process run produced.
+#[derive(Debug, Clone)]
+pub struct LaunchSummary {
+    /// The bag.
+    pub bag: PathBuf,
+    /// Transport used.
+    pub transport: Transport,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+/// Launcher settings.
+#[derive(Debug, Clone)]
+pub struct LaunchOptions {
+    /// Transport (iceoryx2 or zenoh).
+    pub transport: Transport,
+    /// Lock-step timeouts, passed to every service.
+    pub service: ServiceOptions,
+    /// Namespace; default: unique per run.
+    pub namespace: Option<String>,
+    /// How long a child may take to print READY.
+    pub ready_timeout: Duration,
+    /// The `flatflow` binary to start the services with (default: this executable).
+    pub exe: Option<PathBuf>,
+}
+
+struct Running {
+    kind: ServiceKind,
+    child: Child,
+    stderr: PathBuf,
+}
+
+/// Runs one flight with every service in its own process.
+pub fn run_processes(cfg: &RunConfig, bag: &Path, o: &LaunchOptions, interrupted: Arc<AtomicBool>) -> Result<LaunchSummary> {
+    if o.transport == Transport::Inproc {
+        bail!("run_processes needs iceoryx2 or zenoh");
+    }
+    cfg.validate()?;
+    let dir = tempfile::Builder::new().prefix("flatflow-run-").tempdir().context("temporary directory")?;
+    let config = dir.path().join("run.toml");
+    std::fs::write(&config, cfg.to_toml()).context("writing the run configuration")?;
+    if let Some(parent) = bag.parent() {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let namespace = o.namespace.clone().unwrap_or_else(unique_namespace);
+    let port = free_port()?;
+    let exe = match &o.exe {
+        Some(e) => e.clone(),
+        None => std::env::current_exe().context("locating the flatflow executable")?,
+    };
+    let started = Instant::now();
+    let mut children: Vec<Running> = Vec::new();
+    let result = (|| {
+        for kind in ServiceKind::ALL {
+            let args = child_args(kind, &config, bag, o, &namespace, port);
+            let running = spawn(&exe, kind, &args, dir.path())?;
+            children.push(running);
+            let last = children.last_mut().ok_or_else(|| anyhow!("no child"))?;
+            wait_ready(last, o.ready_timeout, &interrupted)?;
+        }
+        supervise(&mut children, &interrupted, o.service.timeout)
+    })();
+    stop_all(&mut children);
+    result?;
+    Ok(LaunchSummary { bag: bag.to_path_buf(), transport: o.transport, wall_s: started.elapsed().as_secs_f64() })
+}
+
+fn unique_namespace() -> String {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    format!("run{}x{nanos:x}", std::process::id())
+}
+
+/// A free TCP port on the loopback (the logger listens on it for zenoh peers).
+fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("finding a free port")?;
+    Ok(l.local_addr()?.port())
+}
+
+fn child_args(kind: ServiceKind, config: &Path, bag: &Path, o: &LaunchOptions, ns: &str, port: u16) -> Vec<String> {
+    let mut a = vec![
+        "service".into(),
+        kind.name().into(),
+        "--config".into(),
+        config.display().to_string(),
+        "--transport".into(),
+        o.transport.name().into(),
+        "--namespace".into(),
+        ns.into(),
+        "--timeout".into(),
+        format!("{}", o.service.timeout.as_secs_f64()),
+    ];
+    if o.transport == Transport::Zenoh {
+        // The logger starts first and listens; the others connect to it and find each other
+        // through gossip: no multicast needed.
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        a.extend([if kind == ServiceKind::Logger { "--listen" } else { "--connect" }.into(), endpoint]);
+    }
+    if kind == ServiceKind::Logger {
+        a.extend(["--bag".into(), bag.display().to_string()]);
+    }
+    a
+}
+
+fn spawn(exe: &Path, kind: ServiceKind, args: &[String], dir: &Path) -> Result<Running> {
+    let stderr = dir.join(format!("{}.stderr", kind.name()));
+    let file = std::fs::File::create(&stderr)?;
+    let child = Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(file))
+        .spawn()
+        .with_context(|| format!("starting the {} service ({})", kind.name(), exe.display()))?;
+    Ok(Running { kind, child, stderr })
+}
+
+/// Reads the child's stdout until `READY <name>`, within `limit`.
+fn wait_ready(r: &mut Running, limit: Duration, interrupted: &AtomicBool) -> Result<()> {
+    let stdout = r.child.stdout.take().ok_or_else(|| anyhow!("no stdout"))?;
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            if line.starts_with("READY") {
+                let _ = tx.send(());
+            }
+        }
+    });
+    let deadline = Instant::now() + limit;
+    loop {
+        if rx.recv_timeout(Duration::from_millis(50)).is_ok() {
+            return Ok(());
+        }
+        if interrupted.load(Ordering::SeqCst) {
+            bail!("interrupted while starting the {} service", r.kind.name());
+        }
+        if let Some(status) = r.child.try_wait()? {
+            return Err(failure(r, status));
+        }
+        if Instant::now() > deadline {
+            bail!("the {} service did not become ready within {limit:?}{}", r.kind.name(), stderr_tail(&r.stderr));
+        }
+    }
+}
+
+/// Waits for the plant to finish and every other child after it; fails on the first child
+/// that exits unsuccessfully, on interruption, or when children outlive the plant too long.
+fn supervise(children: &mut [Running], interrupted: &AtomicBool, timeout: Duration) -> Result<()> {
+    let mut plant_done: Option<Instant> = None;
+    loop {
+        if interrupted.load(Ordering::SeqCst) {
+            bail!("interrupted: stopping every service");
+        }
+        let mut all_done = true;
+        for r in children.iter_mut() {
+            match r.child.try_wait()? {
+                Some(status) if !status.success() => return Err(failure(r, status)),
+                Some(_) if r.kind == ServiceKind::Plant => {
+                    plant_done.get_or_insert_with(Instant::now);
+                }
+                Some(_) => {}
+                None => all_done = false,
+            }
+        }
+        if all_done {
+            return Ok(());
+        }
+        if let Some(t) = plant_done {
+            if t.elapsed() > timeout + Duration::from_secs(5) {
+                let mut left = Vec::new();
+                for r in children.iter_mut() {
+                    if matches!(r.child.try_wait(), Ok(None)) {
+                        left.push(r.kind.name());
+                    }
+                }
+                bail!("the plant finished but {left:?} did not end within {timeout:?}");
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn failure(r: &Running, status: ExitStatus) -> anyhow::Error {
+    anyhow!("the {} service failed ({status}){}", r.kind.name(), stderr_tail(&r.stderr))
+}
+
+fn stderr_tail(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    let lines: Vec<&str> = text.lines().rev().take(8).collect();
+    if lines.is_empty() {
+        String::new()
+    } else {
+        let tail: Vec<&str> = lines.into_iter().rev().collect();
+        format!(":\n    {}", tail.join("\n    "))
+    }
+}
+
+/// SIGTERM to every child still running, then SIGKILL after a grace period; reaps them all.
+fn stop_all(children: &mut [Running]) {
+    for r in children.iter_mut() {
+        if matches!(r.child.try_wait(), Ok(None)) {
+            let _ = kill(Pid::from_raw(r.child.id() as i32), Signal::SIGTERM);
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(3);
+    for r in children.iter_mut() {
+        while matches!(r.child.try_wait(), Ok(None)) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        if matches!(r.child.try_wait(), Ok(None)) {
+            let _ = r.child.kill();
+        }
+        let _ = r.child.wait();
+    }
+}
