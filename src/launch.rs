@@ -52,16 +52,25 @@ struct Running {
 }
 
 /// Runs one flight with every service in its own process.
-pub fn run_processes(cfg: &RunConfig, bag: &Path, o: &LaunchOptions, interrupted: Arc<AtomicBool>) -> Result<LaunchSummary> {
+pub fn run_processes(
+    cfg: &RunConfig,
+    bag: &Path,
+    o: &LaunchOptions,
+    interrupted: Arc<AtomicBool>,
+) -> Result<LaunchSummary> {
     if o.transport == Transport::Inproc {
         bail!("run_processes needs iceoryx2 or zenoh");
     }
     cfg.validate()?;
-    let dir = tempfile::Builder::new().prefix("flatflow-run-").tempdir().context("temporary directory")?;
+    let dir = tempfile::Builder::new()
+        .prefix("flatflow-run-")
+        .tempdir()
+        .context("temporary directory")?;
     let config = dir.path().join("run.toml");
     std::fs::write(&config, cfg.to_toml()).context("writing the run configuration")?;
     if let Some(parent) = bag.parent() {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
     }
     let namespace = o.namespace.clone().unwrap_or_else(unique_namespace);
     let port = free_port()?;
@@ -83,11 +92,18 @@ pub fn run_processes(cfg: &RunConfig, bag: &Path, o: &LaunchOptions, interrupted
     })();
     stop_all(&mut children);
     result?;
-    Ok(LaunchSummary { bag: bag.to_path_buf(), transport: o.transport, wall_s: started.elapsed().as_secs_f64() })
+    Ok(LaunchSummary {
+        bag: bag.to_path_buf(),
+        transport: o.transport,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
 }
 
 fn unique_namespace() -> String {
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
     format!("run{}x{nanos:x}", std::process::id())
 }
 
@@ -97,7 +113,14 @@ fn free_port() -> Result<u16> {
     Ok(l.local_addr()?.port())
 }
 
-fn child_args(kind: ServiceKind, config: &Path, bag: &Path, o: &LaunchOptions, ns: &str, port: u16) -> Vec<String> {
+fn child_args(
+    kind: ServiceKind,
+    config: &Path,
+    bag: &Path,
+    o: &LaunchOptions,
+    ns: &str,
+    port: u16,
+) -> Vec<String> {
     let mut a = vec![
         "service".into(),
         kind.name().into(),
@@ -114,7 +137,15 @@ fn child_args(kind: ServiceKind, config: &Path, bag: &Path, o: &LaunchOptions, n
         // The logger starts first and listens; the others connect to it and find each other
         // through gossip: no multicast needed.
         let endpoint = format!("tcp/127.0.0.1:{port}");
-        a.extend([if kind == ServiceKind::Logger { "--listen" } else { "--connect" }.into(), endpoint]);
+        a.extend([
+            if kind == ServiceKind::Logger {
+                "--listen"
+            } else {
+                "--connect"
+            }
+            .into(),
+            endpoint,
+        ]);
     }
     if kind == ServiceKind::Logger {
         a.extend(["--bag".into(), bag.display().to_string()]);
@@ -132,7 +163,11 @@ fn spawn(exe: &Path, kind: ServiceKind, args: &[String], dir: &Path) -> Result<R
         .stderr(Stdio::from(file))
         .spawn()
         .with_context(|| format!("starting the {} service ({})", kind.name(), exe.display()))?;
-    Ok(Running { kind, child, stderr })
+    Ok(Running {
+        kind,
+        child,
+        stderr,
+    })
 }
 
 /// Reads the child's stdout until `READY <name>`, within `limit`.
@@ -159,7 +194,11 @@ fn wait_ready(r: &mut Running, limit: Duration, interrupted: &AtomicBool) -> Res
             return Err(failure(r, status));
         }
         if Instant::now() > deadline {
-            bail!("the {} service did not become ready within {limit:?}{}", r.kind.name(), stderr_tail(&r.stderr));
+            bail!(
+                "the {} service did not become ready within {limit:?}{}",
+                r.kind.name(),
+                stderr_tail(&r.stderr)
+            );
         }
     }
 }
@@ -202,7 +241,11 @@ fn supervise(children: &mut [Running], interrupted: &AtomicBool, timeout: Durati
 }
 
 fn failure(r: &Running, status: ExitStatus) -> anyhow::Error {
-    anyhow!("the {} service failed ({status}){}", r.kind.name(), stderr_tail(&r.stderr))
+    anyhow!(
+        "the {} service failed ({status}){}",
+        r.kind.name(),
+        stderr_tail(&r.stderr)
+    )
 }
 
 fn stderr_tail(path: &Path) -> String {

@@ -2,7 +2,9 @@
 //! committed config files, the in-process pipeline, and the experiment grid.
 #![deny(missing_docs)]
 
+pub mod dynamic;
 pub mod launch;
 pub mod pipeline;
 pub mod process;
+pub mod resim;
 pub mod setup;

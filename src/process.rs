@@ -70,7 +70,14 @@ pub enum ServiceKind {
 
 impl ServiceKind {
     /// Every service, in start order (the plant last).
-    pub const ALL: [ServiceKind; 6] = [Self::Logger, Self::Estimator, Self::Reference, Self::Shaper, Self::Controller, Self::Plant];
+    pub const ALL: [ServiceKind; 6] = [
+        Self::Logger,
+        Self::Estimator,
+        Self::Reference,
+        Self::Shaper,
+        Self::Controller,
+        Self::Plant,
+    ];
 
     /// Its name.
     pub fn name(self) -> &'static str {
@@ -110,7 +117,12 @@ pub struct ProcessOptions {
 }
 
 /// Runs one service until the end of the run (or `stop`, for the logger).
-pub fn run_service(kind: ServiceKind, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBool) -> Result<()> {
+pub fn run_service(
+    kind: ServiceKind,
+    cfg: &RunConfig,
+    o: &ProcessOptions,
+    stop: &AtomicBool,
+) -> Result<()> {
     match o.transport {
         Transport::Iceoryx2 => serve(&IceoryxBus::new(&o.zenoh.namespace)?, kind, cfg, o, stop),
         Transport::Zenoh => serve(&ZenohBus::open(&o.zenoh)?, kind, cfg, o, stop),
@@ -118,14 +130,21 @@ pub fn run_service(kind: ServiceKind, cfg: &RunConfig, o: &ProcessOptions, stop:
     }
 }
 
-fn serve<B: Bus>(bus: &B, kind: ServiceKind, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBool) -> Result<()> {
+fn serve<B: Bus>(
+    bus: &B,
+    kind: ServiceKind,
+    cfg: &RunConfig,
+    o: &ProcessOptions,
+    stop: &AtomicBool,
+) -> Result<()> {
     let opts = o.service;
     match kind {
         ServiceKind::Plant => return plant(bus, cfg, o),
         ServiceKind::Logger => return logger(bus, cfg, o, stop),
         _ => {}
     }
-    let traj = || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
+    let traj =
+        || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
     let run: Box<dyn FnOnce() -> Result<()>> = match kind {
         ServiceKind::Estimator => {
             let s = EstimatorService::new(bus, cfg, opts)?;
@@ -133,7 +152,8 @@ fn serve<B: Bus>(bus: &B, kind: ServiceKind, cfg: &RunConfig, o: &ProcessOptions
         }
         ServiceKind::Reference => {
             let window = flatflow_controller::Law::from_config(cfg)?.window_len();
-            let s = ReferenceService::new(bus, traj()?, 1.0 / cfg.controller.rate_hz, window, opts)?;
+            let s =
+                ReferenceService::new(bus, traj()?, 1.0 / cfg.controller.rate_hz, window, opts)?;
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         ServiceKind::Shaper => {
@@ -153,13 +173,24 @@ fn serve<B: Bus>(bus: &B, kind: ServiceKind, cfg: &RunConfig, o: &ProcessOptions
 }
 
 fn plant<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions) -> Result<()> {
-    let traj = Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
+    let traj =
+        Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
     let start = traj.sample(0.0);
-    let plant = Plant::new(bus, cfg, (start.pos, start.yaw), run_ticks(cfg, traj.duration_s()), o.service)?;
+    let plant = Plant::new(
+        bus,
+        cfg,
+        (start.pos, start.yaw),
+        run_ticks(cfg, traj.duration_s()),
+        o.service,
+    )?;
     let mut hellos = bus.subscriber(topics::HELLO)?;
     let mut answer = bus.publisher(topics::HELLO)?;
     ready(ServiceKind::Plant);
-    wait_for_peers(&mut hellos, &o.expect, o.service.timeout.max(Duration::from_secs(30)))?;
+    wait_for_peers(
+        &mut hellos,
+        &o.expect,
+        o.service.timeout.max(Duration::from_secs(30)),
+    )?;
     answer.publish(Hello::from("plant"))?;
     std::thread::sleep(o.startup_grace);
     plant.run()?;
@@ -167,15 +198,24 @@ fn plant<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions) -> Result<()> {
 }
 
 fn logger<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBool) -> Result<()> {
-    let bag = o.bag.clone().ok_or_else(|| anyhow!("the logger needs --bag"))?;
-    let recorder = Recorder::create(&bag, &bag_metadata(cfg, bus.backend()), Default::default()).with_context(|| format!("creating {}", bag.display()))?;
+    let bag = o
+        .bag
+        .clone()
+        .ok_or_else(|| anyhow!("the logger needs --bag"))?;
+    let recorder = Recorder::create(&bag, &bag_metadata(cfg, bus.backend()), Default::default())
+        .with_context(|| format!("creating {}", bag.display()))?;
     let service = LoggerService::new(bus, recorder)?;
     let greeter = Greeter::start(bus, "logger")?;
     ready(ServiceKind::Logger);
     let outcome = service.run(&PUBLISHING_SERVICES, stop)?;
     greeter.stop();
     if !outcome.complete() {
-        bail!("bag {} is incomplete: silent services {:?}, missing messages {:?}", bag.display(), outcome.silent, outcome.shortfalls);
+        bail!(
+            "bag {} is incomplete: silent services {:?}, missing messages {:?}",
+            bag.display(),
+            outcome.silent,
+            outcome.shortfalls
+        );
     }
     Ok(())
 }
@@ -188,7 +228,11 @@ fn ready(kind: ServiceKind) {
 }
 
 /// Waits until every expected service has said hello.
-fn wait_for_peers<S: Subscriber<Hello>>(hellos: &mut S, expect: &[ServiceKind], limit: Duration) -> Result<()> {
+fn wait_for_peers<S: Subscriber<Hello>>(
+    hellos: &mut S,
+    expect: &[ServiceKind],
+    limit: Duration,
+) -> Result<()> {
     let want: BTreeSet<String> = expect.iter().map(|k| k.name().to_string()).collect();
     let mut seen: BTreeSet<String> = BTreeSet::new();
     let deadline = Instant::now() + limit;

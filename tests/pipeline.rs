@@ -17,7 +17,11 @@ fn fmpc_flight_records_every_topic_with_consistent_counts() {
     let cfg = short_config(ControllerKind::Fmpc, false, 1);
     let bag_path = bag_in(&dir, "fmpc.mcap");
     let summary = run_inproc(&cfg, &bag_path, ServiceOptions::default()).unwrap();
-    assert!(summary.recorded.complete(), "logger lost messages: {:?}", summary.recorded);
+    assert!(
+        summary.recorded.complete(),
+        "logger lost messages: {:?}",
+        summary.recorded
+    );
     let bag = Bag::open(&bag_path).unwrap();
     assert!(!bag.truncated);
     let counts = bag.topics();
@@ -127,4 +131,3 @@ fn invalid_config_is_refused_before_anything_runs() {
     assert!(err.contains("vehicle.tau_phi"), "{err}");
     assert!(!p.exists(), "no bag for a refused run");
 }
-

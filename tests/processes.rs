@@ -21,12 +21,26 @@ fn flatflow() -> Command {
 /// the JSON summary.
 fn fly(transport: &str, bag: &Path) -> serde_json::Value {
     let out = flatflow()
-        .args(["run", "--constrained", "--seed", "4", "--settle", "0.5", "--json", "--transport", transport])
+        .args([
+            "run",
+            "--constrained",
+            "--seed",
+            "4",
+            "--settle",
+            "0.5",
+            "--json",
+            "--transport",
+            transport,
+        ])
         .args(["--trajectory", &common::short_trajectory(), "--bag"])
         .arg(bag)
         .output()
         .expect("flatflow runs");
-    assert!(out.status.success(), "{transport}: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{transport}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("JSON summary")
 }
 
@@ -35,8 +49,15 @@ fn content(bag: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
     let bag = Bag::open(bag).expect("bag opens");
     assert!(!bag.truncated);
     let mut per_topic: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-    for m in bag.messages.iter().filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str())) {
-        per_topic.entry(m.topic.clone()).or_default().push((m.log_time_ns, m.data.clone()));
+    for m in bag
+        .messages
+        .iter()
+        .filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str()))
+    {
+        per_topic
+            .entry(m.topic.clone())
+            .or_default()
+            .push((m.log_time_ns, m.data.clone()));
     }
     per_topic.values_mut().for_each(|v| v.sort());
     per_topic
@@ -44,7 +65,11 @@ fn content(bag: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
 
 fn assert_same(a: &Path, b: &Path, what: &str) {
     let (ca, cb) = (content(a), content(b));
-    assert_eq!(ca.keys().collect::<Vec<_>>(), cb.keys().collect::<Vec<_>>(), "{what}: topics");
+    assert_eq!(
+        ca.keys().collect::<Vec<_>>(),
+        cb.keys().collect::<Vec<_>>(),
+        "{what}: topics"
+    );
     for (topic, msgs) in &ca {
         assert_eq!(msgs.len(), cb[topic].len(), "{what}: count on {topic}");
         assert!(msgs == &cb[topic], "{what}: {topic} differs");
@@ -69,7 +94,10 @@ fn iceoryx2_files(namespace_hint: &str) -> Vec<String> {
 #[test]
 fn bags_are_identical_over_inproc_iceoryx2_and_zenoh() {
     let dir = common::tmp();
-    let paths: Vec<_> = ["inproc", "iceoryx2", "zenoh"].iter().map(|t| (t.to_string(), dir.path().join(format!("{t}.mcap")))).collect();
+    let paths: Vec<_> = ["inproc", "iceoryx2", "zenoh"]
+        .iter()
+        .map(|t| (t.to_string(), dir.path().join(format!("{t}.mcap"))))
+        .collect();
     let mut rms = Vec::new();
     for (t, p) in &paths {
         let v = fly(t, p);
@@ -77,7 +105,10 @@ fn bags_are_identical_over_inproc_iceoryx2_and_zenoh() {
     }
     assert_same(&paths[0].1, &paths[1].1, "inproc vs iceoryx2");
     assert_same(&paths[0].1, &paths[2].1, "inproc vs zenoh");
-    assert!(rms.windows(2).all(|w| w[0] == w[1]), "RMS must be equal: {rms:?}");
+    assert!(
+        rms.windows(2).all(|w| w[0] == w[1]),
+        "RMS must be equal: {rms:?}"
+    );
     let counts = Bag::open(&paths[1].1).unwrap().topics();
     assert_eq!(counts.get(topics::REPORT.name), Some(&5), "{counts:?}");
     assert!(counts.get(topics::COMMAND.name).copied().unwrap_or(0) > 0);

@@ -3,6 +3,8 @@
 mod analyze;
 mod experiment;
 mod identify;
+mod replay;
+mod resim;
 mod run;
 mod service;
 mod trajectory;
@@ -36,6 +38,10 @@ enum Command {
     Trajectory(trajectory::TrajectoryCommand),
     /// Run one service as its own process (what `run --transport` starts for you).
     Service(service::ServiceArgs),
+    /// Republish a bag's topics over iceoryx2 or zenoh.
+    Replay(replay::ReplayArgs),
+    /// Re-run one service on a bag's recorded inputs and compare its outputs.
+    Resim(resim::ResimArgs),
 }
 
 /// Dispatches a parsed command line.
@@ -47,6 +53,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Identify(a) => identify::main(a),
         Command::Trajectory(c) => trajectory::main(c),
         Command::Service(a) => service::main(a),
+        Command::Replay(a) => replay::main(a),
+        Command::Resim(a) => resim::main(a),
     }
 }
 

@@ -1,20 +1,20 @@
 //! `flatflow run`.
 
+use super::service::TransportArg;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use super::service::TransportArg;
 use flatflow::launch::{run_processes, LaunchOptions};
 use flatflow::pipeline::run_inproc;
-use flatflow_core::config::RunConfig;
-use std::path::Path;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use flatflow::setup::{build, RunChoice};
 use flatflow_analysis::{analyze_bag, write_report, AnalyzeOptions};
+use flatflow_core::config::RunConfig;
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_core::trajectory::TrajectoryOptions;
 use flatflow_service::ServiceOptions;
+use std::path::Path;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Duration;
 
 /// Controller choice on the command line.
@@ -178,7 +178,13 @@ pub fn main(a: RunArgs) -> Result<()> {
     let wall_s = fly(&cfg, &bag, a.transport, &a.flight)?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
     let m = &analysis.metrics;
-    let summary = Flight { bag: bag.clone(), transport: a.transport, ticks: m.controller_ticks as u64, sim_s: m.controller_ticks as f64 / cfg.controller.rate_hz, wall_s };
+    let summary = Flight {
+        bag: bag.clone(),
+        transport: a.transport,
+        ticks: m.controller_ticks as u64,
+        sim_s: m.controller_ticks as f64 / cfg.controller.rate_hz,
+        wall_s,
+    };
     let report_dir = a
         .report
         .clone()
@@ -196,15 +202,27 @@ fn stem(p: &std::path::Path) -> String {
 }
 
 /// One flight over the chosen transport; returns its wall time.
-pub fn fly(cfg: &RunConfig, bag: &Path, transport: TransportArg, flight: &FlightArgs) -> Result<f64> {
+pub fn fly(
+    cfg: &RunConfig,
+    bag: &Path,
+    transport: TransportArg,
+    flight: &FlightArgs,
+) -> Result<f64> {
     if transport == TransportArg::Inproc {
         return Ok(run_inproc(cfg, bag, flight.service_options())?.wall_s);
     }
     let interrupted = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, interrupted.clone()).context("installing the signal handler")?;
+        signal_hook::flag::register(sig, interrupted.clone())
+            .context("installing the signal handler")?;
     }
-    let o = LaunchOptions { transport: transport.into(), service: flight.service_options(), namespace: None, ready_timeout: Duration::from_secs(30), exe: None };
+    let o = LaunchOptions {
+        transport: transport.into(),
+        service: flight.service_options(),
+        namespace: None,
+        ready_timeout: Duration::from_secs(30),
+        exe: None,
+    };
     Ok(run_processes(cfg, bag, &o, interrupted)?.wall_s)
 }
 

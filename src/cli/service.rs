@@ -107,17 +107,25 @@ pub struct ServiceArgs {
 
 /// Runs the service until the end of the run.
 pub fn main(a: ServiceArgs) -> Result<()> {
-    let text = std::fs::read_to_string(&a.config).with_context(|| format!("cannot read {}", a.config.display()))?;
+    let text = std::fs::read_to_string(&a.config)
+        .with_context(|| format!("cannot read {}", a.config.display()))?;
     let cfg = RunConfig::from_toml(&text, &a.config.display().to_string())?;
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
         signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
     }
-    let expect = a.expect.clone().unwrap_or_else(|| ServiceKind::ALL.into_iter().filter(|k| *k != ServiceKind::Plant).collect());
+    let expect = a.expect.clone().unwrap_or_else(|| {
+        ServiceKind::ALL
+            .into_iter()
+            .filter(|k| *k != ServiceKind::Plant)
+            .collect()
+    });
     let o = ProcessOptions {
         transport: a.bus.transport.into(),
         zenoh: a.bus.zenoh(),
-        service: ServiceOptions { timeout: Duration::from_secs_f64(a.timeout.clamp(0.1, 3600.0)) },
+        service: ServiceOptions {
+            timeout: Duration::from_secs_f64(a.timeout.clamp(0.1, 3600.0)),
+        },
         bag: a.bag.clone(),
         expect,
         startup_grace: Duration::from_millis(a.startup_grace_ms),

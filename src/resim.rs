@@ -1,0 +1,204 @@
+//! Re-simulation: feed the recorded inputs of one service to a freshly started instance and
+//! compare its outputs with the recorded ones, message by message. For an unchanged service
+//! and configuration the outputs must be identical (determinism: `record == resim(record)`);
+//! for a changed one the report says, per topic, how much and from where they differ.
+
+use crate::dynamic::{floats_of, TopicPublishers};
+use crate::process::ServiceKind;
+use anyhow::{anyhow, bail, Context, Result};
+use flatflow_bag::{Bag, RawMessage};
+use flatflow_bus::inproc::InProcBus;
+use flatflow_bus::{Bus, RawSubscriber};
+use flatflow_controller::ControllerService;
+use flatflow_core::config::RunConfig;
+use flatflow_core::trajectory::Trajectory;
+use flatflow_estimator::EstimatorService;
+use flatflow_msgs::topics::*;
+use flatflow_plant::{run_ticks, Plant};
+use flatflow_reference::ReferenceService;
+use flatflow_service::{ServiceError, ServiceOptions};
+use flatflow_shaper::{PassThrough, ShaperService};
+use serde::Serialize;
+use std::path::Path;
+use std::time::Duration;
+
+/// Comparison of one output topic.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TopicDiff {
+    /// Topic.
+    pub topic: String,
+    /// Messages in the bag.
+    pub recorded: usize,
+    /// Messages the fresh service published.
+    pub resimulated: usize,
+    /// Messages identical to the byte, in order.
+    pub identical: usize,
+    /// Index of the first differing message.
+    pub first_difference: Option<usize>,
+    /// Largest absolute difference over every float of the compared messages.
+    pub max_abs_diff: f64,
+}
+
+impl TopicDiff {
+    /// Same messages, same bytes.
+    pub fn is_identical(&self) -> bool {
+        self.recorded == self.resimulated && self.first_difference.is_none()
+    }
+}
+
+/// The result of a resim.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ResimReport {
+    /// The service that was replaced.
+    pub service: String,
+    /// Per output topic.
+    pub topics: Vec<TopicDiff>,
+}
+
+impl ResimReport {
+    /// Every output identical.
+    pub fn identical(&self) -> bool {
+        self.topics.iter().all(TopicDiff::is_identical)
+    }
+}
+
+/// Inputs and compared outputs of each service (wall-clock topics are not compared).
+pub fn ports(kind: ServiceKind) -> Result<(&'static [&'static str], &'static [&'static str])> {
+    Ok(match kind {
+        ServiceKind::Plant => (
+            &[COMMAND.name],
+            &[MEASUREMENT.name, TRUE_STATE.name, CLOCK.name],
+        ),
+        ServiceKind::Estimator => (&[MEASUREMENT.name, CLOCK.name], &[FLAT_STATE.name]),
+        ServiceKind::Reference => (&[CLOCK.name], &[REFERENCE_RAW.name]),
+        ServiceKind::Shaper => (&[REFERENCE_RAW.name, CLOCK.name], &[REFERENCE_SHAPED.name]),
+        ServiceKind::Controller => (
+            &[CLOCK.name, FLAT_STATE.name, REFERENCE_SHAPED.name],
+            &[COMMAND.name, CONTROLLER_DIAG.name],
+        ),
+        ServiceKind::Logger => bail!("the logger has no outputs to compare; resim another service"),
+    })
+}
+
+/// Re-runs `kind` on the recorded inputs of `bag`, with the bag's configuration changed by
+/// `change` (identity for a pure determinism check).
+pub fn resim(
+    bag_path: &Path,
+    kind: ServiceKind,
+    change: impl FnOnce(&mut RunConfig),
+) -> Result<ResimReport> {
+    let bag = Bag::open(bag_path).with_context(|| format!("opening {}", bag_path.display()))?;
+    let text = bag
+        .metadata
+        .get("run_config")
+        .ok_or_else(|| anyhow!("{} has no run_config metadata", bag_path.display()))?;
+    let mut cfg = RunConfig::from_toml(text, "bag metadata")?;
+    change(&mut cfg);
+    cfg.validate()?;
+    let (inputs, outputs) = ports(kind)?;
+    let bus = InProcBus::new();
+    let mut out = bus.raw_subscriber(outputs)?;
+    let mut pubs = TopicPublishers::new(&bus)?;
+    let service = start(&bus, kind, &cfg)?;
+    let handle = std::thread::spawn(service);
+    let mut recorded_inputs: Vec<&RawMessage> = bag
+        .messages
+        .iter()
+        .filter(|m| inputs.contains(&m.topic.as_str()))
+        .collect();
+    recorded_inputs.sort_by_key(|m| m.log_time_ns);
+    for m in recorded_inputs {
+        pubs.publish(&m.topic, &m.data)?;
+    }
+    handle
+        .join()
+        .map_err(|_| anyhow!("the {} thread panicked", kind.name()))??;
+    let mut fresh: Vec<(String, Vec<u8>)> = Vec::new();
+    while let Some(s) = out.recv_timeout(Duration::ZERO)? {
+        fresh.push((s.topic.to_string(), s.bytes));
+    }
+    let topics = outputs.iter().map(|t| compare(t, &bag, &fresh)).collect();
+    Ok(ResimReport {
+        service: kind.name().into(),
+        topics,
+    })
+}
+
+type Job = Box<dyn FnOnce() -> Result<(), ServiceError> + Send>;
+
+fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
+    // Inputs are all queued at once: a generous timeout only matters if the bag is cut.
+    let opts = ServiceOptions {
+        timeout: Duration::from_secs(2),
+    };
+    let traj =
+        || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
+    Ok(match kind {
+        ServiceKind::Plant => {
+            let t = traj()?;
+            let s0 = t.sample(0.0);
+            let p = Plant::new(
+                bus,
+                cfg,
+                (s0.pos, s0.yaw),
+                run_ticks(cfg, t.duration_s()),
+                opts,
+            )?;
+            Box::new(move || p.run().map(drop))
+        }
+        ServiceKind::Estimator => {
+            let s = EstimatorService::new(bus, cfg, opts)?;
+            Box::new(move || s.run().map(drop))
+        }
+        ServiceKind::Reference => {
+            let window = flatflow_controller::Law::from_config(cfg)?.window_len();
+            let s =
+                ReferenceService::new(bus, traj()?, 1.0 / cfg.controller.rate_hz, window, opts)?;
+            Box::new(move || s.run().map(drop))
+        }
+        ServiceKind::Shaper => {
+            let s = ShaperService::new(bus, PassThrough, opts)?;
+            Box::new(move || s.run().map(drop))
+        }
+        ServiceKind::Controller => {
+            let s = ControllerService::new(bus, cfg, opts)?;
+            Box::new(move || s.run().map(drop))
+        }
+        ServiceKind::Logger => bail!("the logger cannot be resimulated"),
+    })
+}
+
+fn compare(topic: &str, bag: &Bag, fresh: &[(String, Vec<u8>)]) -> TopicDiff {
+    let old: Vec<&[u8]> = bag
+        .messages
+        .iter()
+        .filter(|m| m.topic == topic)
+        .map(|m| m.data.as_slice())
+        .collect();
+    let new: Vec<&[u8]> = fresh
+        .iter()
+        .filter(|(t, _)| t == topic)
+        .map(|(_, b)| b.as_slice())
+        .collect();
+    let identical = old.iter().zip(&new).take_while(|(a, b)| a == b).count();
+    let first_difference = (identical < old.len().max(new.len())).then_some(identical);
+    let max_abs_diff = old
+        .iter()
+        .zip(&new)
+        .filter_map(|(a, b)| Some((floats_of(topic, a)?, floats_of(topic, b)?)))
+        .flat_map(|(a, b)| {
+            a.into_iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max);
+    TopicDiff {
+        topic: topic.into(),
+        recorded: old.len(),
+        resimulated: new.len(),
+        identical,
+        first_difference,
+        max_abs_diff,
+    }
+}
