@@ -43,7 +43,10 @@ pub struct Hello {
 impl Hello {
     /// A hello from `service`.
     pub fn from(service: &str) -> Self {
-        Self { header: SeqStamp::default(), service: fixed_name(service) }
+        Self {
+            header: SeqStamp::default(),
+            service: fixed_name(service),
+        }
     }
     /// The service name.
     pub fn service(&self) -> &str {
@@ -82,9 +85,16 @@ pub struct Report {
 impl Report {
     /// A report of `service` at `stamp_ns`; topics beyond the capacity are dropped.
     pub fn new(service: &str, stamp_ns: u64, counts: &[(&str, u64)]) -> Self {
-        let mut r = Self { header: SeqStamp::at(stamp_ns), service: fixed_name(service), ..Default::default() };
+        let mut r = Self {
+            header: SeqStamp::at(stamp_ns),
+            service: fixed_name(service),
+            ..Default::default()
+        };
         for (slot, (topic, n)) in r.counts.iter_mut().zip(counts) {
-            *slot = TopicCount { topic: fixed_name(topic), published: *n };
+            *slot = TopicCount {
+                topic: fixed_name(topic),
+                published: *n,
+            };
             r.len += 1;
         }
         r
@@ -95,7 +105,10 @@ impl Report {
     }
     /// (topic, published) pairs.
     pub fn entries(&self) -> impl Iterator<Item = (&str, u64)> {
-        self.counts.iter().take(self.len as usize).map(|c| (name_str(&c.topic), c.published))
+        self.counts
+            .iter()
+            .take(self.len as usize)
+            .map(|c| (name_str(&c.topic), c.published))
     }
 }
 
@@ -144,8 +157,15 @@ mod tests {
     fn names_round_trip_and_reports_list_their_topics() {
         assert_eq!(Hello::from("controller").service(), "controller");
         assert_eq!(name_str(&fixed_name::<4>("toolong")), "tool");
-        let r = Report::new("plant", 7, &[("/plant/measurement", 701), ("/plant/clock", 71)]);
-        assert_eq!(r.entries().collect::<Vec<_>>(), vec![("/plant/measurement", 701), ("/plant/clock", 71)]);
+        let r = Report::new(
+            "plant",
+            7,
+            &[("/plant/measurement", 701), ("/plant/clock", 71)],
+        );
+        assert_eq!(
+            r.entries().collect::<Vec<_>>(),
+            vec![("/plant/measurement", 701), ("/plant/clock", 71)]
+        );
         let back: Report = crate::decode(&crate::encode(&r)).unwrap();
         assert_eq!(back, r);
     }

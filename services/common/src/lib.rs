@@ -9,7 +9,8 @@ use flatflow_msgs as msg;
 use std::time::Duration;
 
 /// Names of the services that publish (the logger expects a report from each).
-pub const PUBLISHING_SERVICES: [&str; 5] = ["plant", "estimator", "reference", "shaper", "controller"];
+pub const PUBLISHING_SERVICES: [&str; 5] =
+    ["plant", "estimator", "reference", "shaper", "controller"];
 
 /// Settings every service takes besides the run configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]

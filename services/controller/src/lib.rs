@@ -168,7 +168,11 @@ impl<B: Bus> ControllerService<B> {
                     (topics::CONTROLLER_DIAG.name, self.diag_pub.published()),
                     (topics::TIMING.name, self.timing_pub.published()),
                 ];
-                self.report_pub.publish(msg::Report::new("controller", c.header.stamp_ns, &counts))?;
+                self.report_pub.publish(msg::Report::new(
+                    "controller",
+                    c.header.stamp_ns,
+                    &counts,
+                ))?;
                 return Ok(self.cmd_pub.published());
             }
             self.tick(c.tick, c.header.stamp_ns)?;

@@ -61,7 +61,8 @@ impl<B: Bus> EstimatorService<B> {
             if let (Some(end), Some(last)) = (end_stamp, self.last_stamp) {
                 if last >= end {
                     let counts = [(topics::FLAT_STATE.name, self.flat_pub.published())];
-                    self.report_pub.publish(msg::Report::new("estimator", end, &counts))?;
+                    self.report_pub
+                        .publish(msg::Report::new("estimator", end, &counts))?;
                     return Ok(self.stats);
                 }
             }

@@ -62,15 +62,27 @@ impl<B: Bus> LoggerService<B> {
     /// Subscribes to every topic of `topics::ALL`; records into `recorder`.
     pub fn new(bus: &B, recorder: Recorder) -> Result<Self, LoggerError> {
         let names: Vec<&'static str> = topics::ALL.iter().map(|t| t.name).collect();
-        Ok(Self { raw: bus.raw_subscriber(&names)?, recorder, reports: BTreeMap::new() })
+        Ok(Self {
+            raw: bus.raw_subscriber(&names)?,
+            recorder,
+            reports: BTreeMap::new(),
+        })
     }
 
     /// Records until every service in `expected` has reported and everything it reported is
     /// recorded, or until `stop` is set (then what is queued is drained). Finishes the bag.
-    pub fn run(mut self, expected: &[&str], stop: &AtomicBool) -> Result<LoggerOutcome, LoggerError> {
+    pub fn run(
+        mut self,
+        expected: &[&str],
+        stop: &AtomicBool,
+    ) -> Result<LoggerOutcome, LoggerError> {
         loop {
             let stopping = stop.load(Ordering::SeqCst);
-            let wait = if stopping { Duration::ZERO } else { Duration::from_millis(50) };
+            let wait = if stopping {
+                Duration::ZERO
+            } else {
+                Duration::from_millis(50)
+            };
             match self.raw.recv_timeout(wait)? {
                 Some(sample) => {
                     if sample.topic == topics::REPORT.name {
@@ -96,17 +108,30 @@ impl<B: Bus> LoggerService<B> {
 
     fn outcome_so_far(&self, expected: &[&str]) -> LoggerOutcome {
         let stats = self.recorder.stats();
-        let silent = expected.iter().filter(|s| !self.reports.contains_key(**s)).map(|s| s.to_string()).collect();
+        let silent = expected
+            .iter()
+            .filter(|s| !self.reports.contains_key(**s))
+            .map(|s| s.to_string())
+            .collect();
         let shortfalls = self
             .reports
             .values()
             .flat_map(Report::entries)
             .filter_map(|(topic, reported)| {
                 let recorded = stats.recorded(topic);
-                (recorded < reported).then(|| Shortfall { topic: topic.to_string(), reported, recorded })
+                (recorded < reported).then(|| Shortfall {
+                    topic: topic.to_string(),
+                    reported,
+                    recorded,
+                })
             })
             .collect();
-        LoggerOutcome { stats: stats.clone(), reported: self.reports.keys().cloned().collect(), silent, shortfalls }
+        LoggerOutcome {
+            stats: stats.clone(),
+            reported: self.reports.keys().cloned().collect(),
+            silent,
+            shortfalls,
+        }
     }
 
     fn finish(self, expected: &[&str]) -> Result<LoggerOutcome, LoggerError> {

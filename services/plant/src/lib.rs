@@ -101,7 +101,8 @@ impl<B: Bus> Plant<B> {
             (topics::TRUE_STATE.name, self.truth_pub.published()),
             (topics::CLOCK.name, self.clock_pub.published()),
         ];
-        self.report_pub.publish(msg::Report::new("plant", end.header.stamp_ns, &counts))?;
+        self.report_pub
+            .publish(msg::Report::new("plant", end.header.stamp_ns, &counts))?;
         Ok(self.stats)
     }
 

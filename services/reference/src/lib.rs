@@ -74,7 +74,11 @@ impl<B: Bus> ReferenceService<B> {
             if c.phase == msg::PHASE_END {
                 let n = self.ref_pub.published();
                 let counts = [(topics::REFERENCE_RAW.name, n)];
-                self.report_pub.publish(msg::Report::new("reference", c.header.stamp_ns, &counts))?;
+                self.report_pub.publish(msg::Report::new(
+                    "reference",
+                    c.header.stamp_ns,
+                    &counts,
+                ))?;
                 return Ok(n);
             }
             let w = self.window(c.tick, c.header.stamp_ns);

@@ -59,7 +59,8 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
             if let Some((_, stamp)) = end.filter(|(end_tick, _)| next_tick >= *end_tick) {
                 let n = self.out_pub.published();
                 let counts = [(topics::REFERENCE_SHAPED.name, n)];
-                self.report_pub.publish(msg::Report::new("shaper", stamp, &counts))?;
+                self.report_pub
+                    .publish(msg::Report::new("shaper", stamp, &counts))?;
                 return Ok(n);
             }
             let poll = std::time::Duration::from_millis(20).min(self.opts.timeout);
