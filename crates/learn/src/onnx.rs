@@ -1,0 +1,271 @@
+//! ONNX export (prost-encoded `tract_onnx::pb` protobufs) and loading with tract.
+//!
+//! The exported graph takes the raw input `input: float[batch, 12]` and returns the
+//! de-normalized `output: float[batch, 6]`: `Sub`/`Div` by the input mean/std, `Gemm`
+//! (`transB = 1`, the `outputs x inputs` weights as stored) + `Relu` per hidden layer,
+//! `Concat` of the input and all earlier layers' outputs for the DenseNet, a linear `Gemm`,
+//! then `Mul`/`Add` by the label std/mean. Opset 13, IR version 8, so any ONNX runtime loads
+//! it; the architecture and normalization are also in the model's metadata properties.
+
+use crate::features::{INPUT_DIM, OUTPUT_DIM};
+use crate::net::{Arch, Layer, Weights};
+use crate::LearnError;
+use prost::Message;
+use std::path::Path;
+use tract_onnx::pb::tensor_proto::DataType;
+use tract_onnx::pb::tensor_shape_proto::{dimension, Dimension};
+use tract_onnx::pb::{
+    attribute_proto::AttributeType, type_proto, AttributeProto, GraphProto, ModelProto, NodeProto,
+    OperatorSetIdProto, StringStringEntryProto, TensorProto, TensorShapeProto, TypeProto,
+    ValueInfoProto,
+};
+use tract_onnx::prelude::*;
+
+/// Name of the graph input.
+pub const INPUT_NAME: &str = "input";
+/// Name of the graph output.
+pub const OUTPUT_NAME: &str = "output";
+
+fn tensor(name: &str, dims: &[usize], data: &[f32]) -> TensorProto {
+    TensorProto {
+        name: name.into(),
+        dims: dims.iter().map(|&d| d as i64).collect(),
+        data_type: DataType::Float as i32,
+        float_data: data.to_vec(),
+        ..Default::default()
+    }
+}
+
+fn node(op: &str, inputs: &[&str], output: &str, attribute: Vec<AttributeProto>) -> NodeProto {
+    NodeProto {
+        input: inputs.iter().map(|s| s.to_string()).collect(),
+        output: vec![output.into()],
+        name: format!("{op}_{output}"),
+        op_type: op.into(),
+        attribute,
+        ..Default::default()
+    }
+}
+
+fn int_attr(name: &str, i: i64) -> AttributeProto {
+    AttributeProto {
+        name: name.into(),
+        r#type: AttributeType::Int as i32,
+        i,
+        ..Default::default()
+    }
+}
+
+fn value_info(name: &str, width: usize) -> ValueInfoProto {
+    let dim = |v| Dimension {
+        value: Some(v),
+        ..Default::default()
+    };
+    let shape = TensorShapeProto {
+        dim: vec![
+            dim(dimension::Value::DimParam("batch".into())),
+            dim(dimension::Value::DimValue(width as i64)),
+        ],
+    };
+    ValueInfoProto {
+        name: name.into(),
+        r#type: Some(TypeProto {
+            value: Some(type_proto::Value::TensorType(type_proto::Tensor {
+                elem_type: DataType::Float as i32,
+                shape: Some(shape),
+            })),
+            ..Default::default()
+        }),
+        ..Default::default()
+    }
+}
+
+/// Adds `Gemm(src, W, b)` for `layer`, named `tag`; returns the output name.
+fn gemm(g: &mut GraphProto, layer: &Layer, src: &str, tag: &str) -> String {
+    let (w, b, out) = (
+        format!("{tag}_w"),
+        format!("{tag}_b"),
+        format!("{tag}_gemm"),
+    );
+    g.initializer
+        .push(tensor(&w, &[layer.outputs, layer.inputs], &layer.w));
+    g.initializer.push(tensor(&b, &[layer.outputs], &layer.b));
+    g.node.push(node(
+        "Gemm",
+        &[src, &w, &b],
+        &out,
+        vec![int_attr("transB", 1)],
+    ));
+    out
+}
+
+/// The layer input for layer `k`: the last output (DNN) or the concatenation (DenseNet).
+fn layer_source(g: &mut GraphProto, arch: Arch, outs: &[String], k: usize) -> String {
+    match (arch, outs.len()) {
+        (Arch::Dnn, _) | (Arch::Densenet, 1) => outs[outs.len() - 1].clone(),
+        (Arch::Densenet, _) => {
+            let name = format!("concat{k}");
+            let ins: Vec<&str> = outs.iter().map(String::as_str).collect();
+            g.node
+                .push(node("Concat", &ins, &name, vec![int_attr("axis", 1)]));
+            name
+        }
+    }
+}
+
+/// The ONNX graph of `w`.
+pub fn graph(w: &Weights) -> GraphProto {
+    let mut g = GraphProto {
+        name: format!("flatflow_{}", w.arch.name()),
+        input: vec![value_info(INPUT_NAME, INPUT_DIM)],
+        output: vec![value_info(OUTPUT_NAME, OUTPUT_DIM)],
+        ..Default::default()
+    };
+    g.initializer
+        .push(tensor("in_mean", &[INPUT_DIM], &w.input_norm.mean));
+    g.initializer
+        .push(tensor("in_std", &[INPUT_DIM], &w.input_norm.std));
+    g.initializer
+        .push(tensor("out_mean", &[OUTPUT_DIM], &w.label_norm.mean));
+    g.initializer
+        .push(tensor("out_std", &[OUTPUT_DIM], &w.label_norm.std));
+    g.node
+        .push(node("Sub", &[INPUT_NAME, "in_mean"], "x_centered", vec![]));
+    g.node
+        .push(node("Div", &["x_centered", "in_std"], "x_norm", vec![]));
+    let mut outs = vec!["x_norm".to_string()];
+    for (k, layer) in w.hidden.iter().enumerate() {
+        let src = layer_source(&mut g, w.arch, &outs, k);
+        let lin = gemm(&mut g, layer, &src, &format!("h{k}"));
+        let h = format!("h{k}_relu");
+        g.node.push(node("Relu", &[&lin], &h, vec![]));
+        outs.push(h);
+    }
+    let src = layer_source(&mut g, w.arch, &outs, w.hidden.len());
+    let y = gemm(&mut g, &w.output, &src, "out");
+    g.node
+        .push(node("Mul", &[&y, "out_std"], "y_scaled", vec![]));
+    g.node
+        .push(node("Add", &["y_scaled", "out_mean"], OUTPUT_NAME, vec![]));
+    g
+}
+
+/// The encoded ONNX model of `w`; `metadata` goes into the model's metadata properties.
+pub fn export(w: &Weights, metadata: &[(&str, String)]) -> Vec<u8> {
+    let mut props = vec![StringStringEntryProto {
+        key: "arch".into(),
+        value: w.arch.name().into(),
+    }];
+    props.extend(metadata.iter().map(|(k, v)| StringStringEntryProto {
+        key: (*k).into(),
+        value: v.clone(),
+    }));
+    let model = ModelProto {
+        ir_version: 8,
+        opset_import: vec![OperatorSetIdProto {
+            domain: String::new(),
+            version: 13,
+        }],
+        producer_name: "flatflow".into(),
+        producer_version: env!("CARGO_PKG_VERSION").into(),
+        doc_string: "learned reference shaper (FMPC + DNN/DenseNet)".into(),
+        graph: Some(graph(w)),
+        metadata_props: props,
+        ..Default::default()
+    };
+    model.encode_to_vec()
+}
+
+/// An ONNX shaper network loaded with tract, shapes checked: `[batch, 12] -> [batch, 6]`.
+#[derive(Debug, Clone)]
+pub struct OnnxNet {
+    plan: std::sync::Arc<TypedSimplePlan>,
+}
+
+fn onnx_err(path: &Path) -> impl Fn(TractError) -> LearnError + '_ {
+    move |e| LearnError::Onnx(format!("{}: {e:#}", path.display()))
+}
+
+impl OnnxNet {
+    /// Loads and optimizes a model; a file that does not parse, or whose single input and
+    /// output are not `[batch, 12]` and `[batch, 6]` floats, is an error.
+    pub fn load(path: &Path) -> Result<Self, LearnError> {
+        let err = onnx_err(path);
+        let model = tract_onnx::onnx().model_for_path(path).map_err(&err)?;
+        let typed = model.into_typed().map_err(&err)?;
+        check_io(&typed)
+            .map_err(|reason| LearnError::Onnx(format!("{}: {reason}", path.display())))?;
+        let plan = typed
+            .into_optimized()
+            .map_err(&err)?
+            .into_runnable()
+            .map_err(&err)?;
+        Ok(Self { plan })
+    }
+
+    /// Runs the network on `inputs` (one batch).
+    pub fn predict(
+        &self,
+        inputs: &[[f32; INPUT_DIM]],
+    ) -> Result<Vec<[f32; OUTPUT_DIM]>, LearnError> {
+        let err = |e: TractError| LearnError::Onnx(format!("inference: {e:#}"));
+        let flat: Vec<f32> = inputs.iter().flatten().copied().collect();
+        let x = Tensor::from_shape(&[inputs.len(), INPUT_DIM], &flat).map_err(err)?;
+        let out = self.plan.run(tvec!(x.into_tvalue())).map_err(err)?;
+        let view: Vec<f32> = out[0]
+            .to_plain_array_view::<f32>()
+            .map_err(err)?
+            .iter()
+            .copied()
+            .collect();
+        if view.len() != inputs.len() * OUTPUT_DIM {
+            return Err(LearnError::Onnx(format!(
+                "output has {} values for {} inputs",
+                view.len(),
+                inputs.len()
+            )));
+        }
+        Ok(view
+            .chunks_exact(OUTPUT_DIM)
+            .map(|c| {
+                let mut o = [0f32; OUTPUT_DIM];
+                o.copy_from_slice(c);
+                o
+            })
+            .collect())
+    }
+}
+
+fn check_io(m: &TypedModel) -> Result<(), String> {
+    if m.inputs.len() != 1 || m.outputs.len() != 1 {
+        return Err(format!(
+            "expected 1 input and 1 output, found {} and {}",
+            m.inputs.len(),
+            m.outputs.len()
+        ));
+    }
+    let fact = |f: &TypedFact, what: &str, width: usize| -> Result<(), String> {
+        let dims = f.shape.dims();
+        let ok = f.datum_type == f32::datum_type() && dims.len() == 2 && dims[1] == width.to_dim();
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("{what} is {f:?}, expected f32 [batch, {width}]"))
+        }
+    };
+    fact(
+        m.input_fact(0).map_err(|e| e.to_string())?,
+        "input",
+        INPUT_DIM,
+    )?;
+    fact(
+        m.output_fact(0).map_err(|e| e.to_string())?,
+        "output",
+        OUTPUT_DIM,
+    )
+}
+
+/// Writes the encoded model to `path`.
+pub fn write(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
+    std::fs::write(path, bytes).map_err(LearnError::io(path))
+}
