@@ -1,15 +1,86 @@
-//! Reference shaper service. For now a pass-through: the learned shapers (DNN, DenseNet)
-//! arrive with the learning issue and plug in behind [`Shaper`].
+//! Reference shaper service: the raw window in, the window the controller follows out.
+//! Behind [`Shaper`]: the pass-through (`--shaper none`) and the learned DNN / DenseNet
+//! ([`LearnedShaper`], ONNX models run with tract), chosen by [`build`].
 #![deny(missing_docs)]
 
+mod learned;
+
+pub use learned::{average_overlapping, LearnedShaper, Predictor, MAX_OFFSET_M};
+
 use flatflow_bus::{Bus, Publisher, Subscriber};
+use flatflow_core::config::ShaperKind;
 use flatflow_msgs::{self as msg, topics};
 use flatflow_service::{ServiceError, ServiceOptions};
+use std::path::{Path, PathBuf};
 
 /// A reference shaper: turns the raw window into the one the controller follows.
 pub trait Shaper: Send {
     /// Shapes one window (may return it unchanged).
     fn shape(&mut self, raw: &msg::ReferenceWindow) -> msg::ReferenceWindow;
+    /// Windows seen, shaped and fallen back so far.
+    fn stats(&self) -> ShaperStats {
+        ShaperStats::default()
+    }
+}
+
+impl Shaper for Box<dyn Shaper> {
+    fn shape(&mut self, raw: &msg::ReferenceWindow) -> msg::ReferenceWindow {
+        (**self).shape(raw)
+    }
+    fn stats(&self) -> ShaperStats {
+        (**self).stats()
+    }
+}
+
+/// Counts of a shaper.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ShaperStats {
+    /// Windows received.
+    pub windows: u64,
+    /// Windows published with `shaped = 1`.
+    pub shaped: u64,
+    /// Windows published raw with `fallback = 1` (NaN or too-far prediction, inference error).
+    pub fallbacks: u64,
+}
+
+/// Why a shaper could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ShaperError {
+    /// The model file does not load or has the wrong input/output shapes.
+    #[error("cannot use shaper model {path}: {reason}")]
+    Model {
+        /// The model file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+/// The models directory: `./models` when it holds the model, else the one of this source tree.
+pub fn model_path(kind: ShaperKind) -> Option<PathBuf> {
+    let file = match kind {
+        ShaperKind::None => return None,
+        ShaperKind::Dnn => "dnn.onnx",
+        ShaperKind::Densenet => "densenet.onnx",
+    };
+    let local = Path::new("models").join(file);
+    if local.exists() {
+        return Some(local);
+    }
+    Some(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../models")
+            .join(file),
+    )
+}
+
+/// The shaper for `kind`, loading `models/<kind>.onnx` (see [`model_path`]) for the
+/// learned ones.
+pub fn build(kind: ShaperKind) -> Result<Box<dyn Shaper>, ShaperError> {
+    match model_path(kind) {
+        None => Ok(Box::new(PassThrough)),
+        Some(path) => Ok(Box::new(LearnedShaper::load(&path)?)),
+    }
 }
 
 /// The identity shaper (`--shaper none`).
@@ -58,6 +129,13 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
             }
             if let Some((_, stamp)) = end.filter(|(end_tick, _)| next_tick >= *end_tick) {
                 let n = self.out_pub.published();
+                let st = self.shaper.stats();
+                tracing::info!(
+                    windows = st.windows,
+                    shaped = st.shaped,
+                    fallbacks = st.fallbacks,
+                    "shaper done"
+                );
                 let counts = [(topics::REFERENCE_SHAPED.name, n)];
                 self.report_pub
                     .publish(msg::Report::new("shaper", stamp, &counts))?;
