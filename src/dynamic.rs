@@ -17,6 +17,7 @@ pub struct TopicPublishers<B: Bus> {
     diag: B::Pub<flatflow_msgs::ControllerDiag>,
     timing: B::Pub<flatflow_msgs::Timing>,
     report: B::Pub<flatflow_msgs::Report>,
+    realtime: B::Pub<flatflow_msgs::RealtimeDiag>,
 }
 
 fn send<M: Message, P: Publisher<M>>(p: &mut P, t: Topic<M>, bytes: &[u8]) -> Result<()> {
@@ -40,6 +41,7 @@ impl<B: Bus> TopicPublishers<B> {
             diag: bus.publisher(CONTROLLER_DIAG)?,
             timing: bus.publisher(TIMING)?,
             report: bus.publisher(REPORT)?,
+            realtime: bus.publisher(REALTIME)?,
         })
     }
 
@@ -58,6 +60,7 @@ impl<B: Bus> TopicPublishers<B> {
             t if t == CONTROLLER_DIAG.name => send(&mut self.diag, CONTROLLER_DIAG, bytes),
             t if t == TIMING.name => send(&mut self.timing, TIMING, bytes),
             t if t == REPORT.name => send(&mut self.report, REPORT, bytes),
+            t if t == REALTIME.name => send(&mut self.realtime, REALTIME, bytes),
             other => Err(anyhow!("no publisher for topic {other}")),
         }
     }
@@ -77,7 +80,9 @@ pub fn floats_of(topic: &str, bytes: &[u8]) -> Option<Vec<f64>> {
         t if t == REFERENCE_SHAPED.name => f(REFERENCE_SHAPED, bytes),
         t if t == COMMAND.name => f(COMMAND, bytes),
         t if t == CONTROLLER_DIAG.name => f(CONTROLLER_DIAG, bytes),
-        t if t == CLOCK.name || t == TIMING.name || t == REPORT.name => Some(Vec::new()),
+        t if t == CLOCK.name || t == TIMING.name || t == REPORT.name || t == REALTIME.name => {
+            Some(Vec::new())
+        }
         _ => None,
     }
 }

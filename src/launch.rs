@@ -133,6 +133,15 @@ fn child_args(
         "--timeout".into(),
         format!("{}", o.service.timeout.as_secs_f64()),
     ];
+    if let Some(rt) = o.service.realtime {
+        a.extend([
+            "--realtime".into(),
+            "--speed".into(),
+            rt.speed.to_string(),
+            "--max-command-age".into(),
+            rt.max_command_age_ticks.to_string(),
+        ]);
+    }
     if o.transport == Transport::Zenoh {
         // The logger starts first and listens; the others connect to it and find each other
         // through gossip: no multicast needed.

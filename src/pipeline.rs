@@ -12,7 +12,7 @@ use flatflow_logger::{LoggerOutcome, LoggerService, Recorder};
 use flatflow_plant::{run_ticks, Plant, PlantStats};
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceError, ServiceOptions, PUBLISHING_SERVICES};
-use flatflow_shaper::{PassThrough, ShaperService};
+use flatflow_shaper::ShaperService;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -64,7 +64,7 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let controller = ControllerService::new(&bus, cfg, opts)?;
     let window = controller.window_len();
     let reference = ReferenceService::new(&bus, traj, 1.0 / cfg.controller.rate_hz, window, opts)?;
-    let shaper = ShaperService::new(&bus, PassThrough, opts)?;
+    let shaper = ShaperService::new(&bus, flatflow_shaper::build(cfg.shaper)?, opts)?;
     let estimator = EstimatorService::new(&bus, cfg, opts)?;
     let plant = Plant::new(&bus, cfg, (start.pos, start.yaw), n_ticks, opts)?;
     let stop = AtomicBool::new(false);

@@ -20,7 +20,7 @@ use flatflow_msgs::{topics, Hello};
 use flatflow_plant::{run_ticks, Plant};
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceOptions, PUBLISHING_SERVICES};
-use flatflow_shaper::{PassThrough, ShaperService};
+use flatflow_shaper::ShaperService;
 use std::collections::BTreeSet;
 use std::io::Write;
 use std::path::PathBuf;
@@ -157,7 +157,7 @@ fn serve<B: Bus>(
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         ServiceKind::Shaper => {
-            let s = ShaperService::new(bus, PassThrough, opts)?;
+            let s = ShaperService::new(bus, flatflow_shaper::build(cfg.shaper)?, opts)?;
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         _ => {

@@ -130,6 +130,7 @@ fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
     // Inputs are all queued at once: a generous timeout only matters if the bag is cut.
     let opts = ServiceOptions {
         timeout: Duration::from_secs(2),
+        realtime: None,
     };
     let traj =
         || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");

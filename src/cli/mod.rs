@@ -1,12 +1,14 @@
 //! Command-line interface: one file per subcommand.
 
 mod analyze;
+mod collect;
 mod experiment;
 mod identify;
 mod replay;
 mod resim;
 mod run;
 mod service;
+mod train;
 mod trajectory;
 
 use anyhow::Result;
@@ -38,10 +40,16 @@ enum Command {
     Trajectory(trajectory::TrajectoryCommand),
     /// Run one service as its own process (what `run --transport` starts for you).
     Service(service::ServiceArgs),
+    /// Print the run configuration `run` would use (the file `service --config` reads).
+    Config(run::RunArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh.
     Replay(replay::ReplayArgs),
     /// Re-run one service on a bag's recorded inputs and compare its outputs.
     Resim(resim::ResimArgs),
+    /// Fly FMPC on the training trajectories and extract the learning dataset from the bags.
+    Collect(collect::CollectArgs),
+    /// Train the DNN or DenseNet reference shaper and export it to ONNX.
+    Train(train::TrainArgs),
 }
 
 /// Dispatches a parsed command line.
@@ -53,6 +61,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Identify(a) => identify::main(a),
         Command::Trajectory(c) => trajectory::main(c),
         Command::Service(a) => service::main(a),
+        Command::Collect(a) => collect::main(a),
+        Command::Train(a) => train::main(a),
+        Command::Config(a) => run::print_config(a),
         Command::Replay(a) => replay::main(a),
         Command::Resim(a) => resim::main(a),
     }

@@ -1,6 +1,6 @@
 //! `flatflow run`.
 
-use super::service::TransportArg;
+use super::service::{TimingArgs, TransportArg};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use flatflow::launch::{run_processes, LaunchOptions};
@@ -40,6 +40,20 @@ impl From<ControllerArg> for ControllerKind {
 pub enum ShaperArg {
     /// Pass the reference through unchanged.
     None,
+    /// The plain 5x30 DNN (models/dnn.onnx).
+    Dnn,
+    /// The 5x30 DenseNet (models/densenet.onnx).
+    Densenet,
+}
+
+impl From<ShaperArg> for ShaperKind {
+    fn from(s: ShaperArg) -> Self {
+        match s {
+            ShaperArg::None => ShaperKind::None,
+            ShaperArg::Dnn => ShaperKind::Dnn,
+            ShaperArg::Densenet => ShaperKind::Densenet,
+        }
+    }
 }
 
 /// Options shared by `run` and `experiment`: where configs come from, how the flight is set.
@@ -69,9 +83,8 @@ pub struct FlightArgs {
     /// Gust standard deviation, m/s.
     #[arg(long)]
     pub gusts: Option<f64>,
-    /// Seconds a service waits for its lock-step input before the run fails.
-    #[arg(long, default_value_t = 10.0)]
-    pub timeout: f64,
+    #[command(flatten)]
+    pub timing: TimingArgs,
 }
 
 impl FlightArgs {
@@ -95,9 +108,7 @@ impl FlightArgs {
 
     /// Service options.
     pub fn service_options(&self) -> ServiceOptions {
-        ServiceOptions {
-            timeout: Duration::from_secs_f64(self.timeout.clamp(0.1, 3600.0)),
-        }
+        self.timing.options()
     }
 }
 
@@ -155,8 +166,8 @@ pub struct RunArgs {
     pub flight: FlightArgs,
 }
 
-/// Runs one flight and prints its summary.
-pub fn main(a: RunArgs) -> Result<()> {
+/// The run configuration these arguments describe.
+pub fn config_of(a: &RunArgs) -> Result<RunConfig> {
     let mut choice = a.flight.choice();
     choice.controller = Some(a.controller.into());
     choice.constrained = Some(a.constrained);
@@ -166,11 +177,20 @@ pub fn main(a: RunArgs) -> Result<()> {
         reverse: a.reverse,
         time_scale: a.time_scale,
     };
-    choice.shaper = match a.shaper {
-        ShaperArg::None => ShaperKind::None,
-    };
+    choice.shaper = a.shaper.into();
     choice.seed = a.seed;
-    let cfg = build(&choice)?;
+    build(&choice)
+}
+
+/// `flatflow config`: prints the run configuration (what `service --config` reads).
+pub fn print_config(a: RunArgs) -> Result<()> {
+    print!("{}", config_of(&a)?.to_toml());
+    Ok(())
+}
+
+/// Runs one flight and prints its summary.
+pub fn main(a: RunArgs) -> Result<()> {
+    let cfg = config_of(&a)?;
     let bag = a
         .bag
         .clone()

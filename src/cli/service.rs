@@ -6,7 +6,7 @@ use clap::{Args, ValueEnum};
 use flatflow::process::{run_service, ProcessOptions, ServiceKind, Transport};
 use flatflow_bus_zenoh::{Mode, ZenohOptions};
 use flatflow_core::config::RunConfig;
-use flatflow_service::ServiceOptions;
+use flatflow_service::{Realtime, ServiceOptions};
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -81,6 +81,46 @@ impl BusArgs {
     }
 }
 
+/// Lock-step timeout and real-time mode, shared by `run` and `service`.
+#[derive(Debug, Clone, Args)]
+pub struct TimingArgs {
+    /// Seconds a lock-step wait may last before the run fails, naming the silent service.
+    #[arg(long, default_value_t = 10.0)]
+    pub timeout: f64,
+    /// Real-time mode: the plant follows the wall clock and never waits for a command; it
+    /// holds hover when commands stop and resumes when they return.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Real time: simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    pub speed: f64,
+    /// Real time: hold hover once the newest command is this many ticks old.
+    #[arg(long, default_value_t = 3)]
+    pub max_command_age: u32,
+}
+
+impl TimingArgs {
+    /// The service options these arguments describe.
+    pub fn options(&self) -> ServiceOptions {
+        let speed = if self.speed.is_finite() {
+            self.speed.clamp(0.01, 1000.0)
+        } else {
+            1.0
+        };
+        ServiceOptions {
+            timeout: Duration::from_secs_f64(if self.timeout.is_finite() {
+                self.timeout.clamp(0.1, 3600.0)
+            } else {
+                10.0
+            }),
+            realtime: self.realtime.then_some(Realtime {
+                speed,
+                max_command_age_ticks: self.max_command_age,
+            }),
+        }
+    }
+}
+
 /// `flatflow service`.
 #[derive(Debug, Clone, Args)]
 pub struct ServiceArgs {
@@ -91,9 +131,8 @@ pub struct ServiceArgs {
     pub config: PathBuf,
     #[command(flatten)]
     pub bus: BusArgs,
-    /// Seconds a lock-step wait may last.
-    #[arg(long, default_value_t = 10.0)]
-    pub timeout: f64,
+    #[command(flatten)]
+    pub timing: TimingArgs,
     /// Logger: the bag to write.
     #[arg(long, value_name = "FILE")]
     pub bag: Option<PathBuf>,
@@ -123,9 +162,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     let o = ProcessOptions {
         transport: a.bus.transport.into(),
         zenoh: a.bus.zenoh(),
-        service: ServiceOptions {
-            timeout: Duration::from_secs_f64(a.timeout.clamp(0.1, 3600.0)),
-        },
+        service: a.timing.options(),
         bag: a.bag.clone(),
         expect,
         startup_grace: Duration::from_millis(a.startup_grace_ms),

@@ -10,7 +10,7 @@ use crate::{backend, Ipc};
 use flatflow_bus::BusError;
 use flatflow_msgs::{
     encode, Clock, Command, ControllerDiag, FlatState, Hello, Measurement, Message, MsgError,
-    ReferenceWindow, Report, Timing, TrueState,
+    RealtimeDiag, ReferenceWindow, Report, Timing, TrueState,
 };
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -49,7 +49,8 @@ pub(crate) fn for_type<W: ForType>(type_name: &str, what: W) -> Result<W::Out, B
         ControllerDiag,
         Timing,
         Report,
-        Hello
+        Hello,
+        RealtimeDiag
     );
     Err(backend(format!(
         "message type {type_name} has no shared-memory layout here"

@@ -81,13 +81,15 @@ pub mod topics {
     pub const CONTROLLER_DIAG: Topic<ControllerDiag> = Topic::new("/controller/diagnostics");
     /// Wall-clock timing of the controller, 10 Hz; excluded from determinism checks.
     pub const TIMING: Topic<Timing> = Topic::new("/diag/timing");
+    /// Real-time diagnostics from the plant (real-time mode only), 10 Hz; wall clock.
+    pub const REALTIME: Topic<RealtimeDiag> = Topic::new("/plant/realtime");
     /// End-of-run publication counts, one per service.
     pub const REPORT: Topic<Report> = Topic::new("/system/report");
     /// Start-up handshake (not recorded).
     pub const HELLO: Topic<Hello> = Topic::new("/system/hello");
 
     /// Every pipeline topic with its type name and schema, as the logger records them.
-    pub const ALL: [TopicInfo; 10] = [
+    pub const ALL: [TopicInfo; 11] = [
         TopicInfo::of(MEASUREMENT),
         TopicInfo::of(TRUE_STATE),
         TopicInfo::of(CLOCK),
@@ -98,10 +100,11 @@ pub mod topics {
         TopicInfo::of(CONTROLLER_DIAG),
         TopicInfo::of(TIMING),
         TopicInfo::of(REPORT),
+        TopicInfo::of(REALTIME),
     ];
 
     /// Topics whose content depends on the wall clock; determinism checks skip them.
-    pub const WALL_CLOCK_TOPICS: [&str; 1] = [TIMING.name];
+    pub const WALL_CLOCK_TOPICS: [&str; 2] = [TIMING.name, REALTIME.name];
 
     /// Looks a topic up by name.
     pub fn info(name: &str) -> Option<&'static TopicInfo> {

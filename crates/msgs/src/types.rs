@@ -348,3 +348,24 @@ pub struct Clock {
     pub phase: u8,
 }
 message!(Clock, schema!("Clock.msg"), |_m| Vec::new());
+
+/// Real-time diagnostics of one control tick (wall clock; real-time mode only).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/RealtimeDiag"))]
+pub struct RealtimeDiag {
+    /// Header; stamp is the tick time.
+    pub header: SeqStamp,
+    /// Control tick.
+    pub tick: u64,
+    /// Measurement published to command received, wall clock (0: no command this tick).
+    pub latency_ns: u64,
+    /// Lateness of the tick's measurement against its schedule.
+    pub jitter_ns: i64,
+    /// Ticks since the newest applied command.
+    pub command_age_ticks: u32,
+    /// 1 when the plant held hover because the newest command was too old.
+    pub failsafe: u8,
+}
+message!(RealtimeDiag, schema!("RealtimeDiag.msg"), |_m| Vec::new());

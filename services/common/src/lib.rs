@@ -17,12 +17,33 @@ pub const PUBLISHING_SERVICES: [&str; 5] =
 pub struct ServiceOptions {
     /// How long a lock-step wait may last before the run ends with an error naming the peer.
     pub timeout: Duration,
+    /// Real-time mode instead of lock-step (`None`: lock-step).
+    pub realtime: Option<Realtime>,
 }
 
 impl Default for ServiceOptions {
     fn default() -> Self {
         Self {
             timeout: Duration::from_secs(10),
+            realtime: None,
+        }
+    }
+}
+
+/// Real-time mode: the plant paces itself on the wall clock and never waits for a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Realtime {
+    /// Simulated seconds per wall second (1 = real time).
+    pub speed: f64,
+    /// The plant holds hover when its newest command is older than this many ticks.
+    pub max_command_age_ticks: u32,
+}
+
+impl Default for Realtime {
+    fn default() -> Self {
+        Self {
+            speed: 1.0,
+            max_command_age_ticks: 3,
         }
     }
 }

@@ -11,7 +11,7 @@ use flatflow_core::pd::Pd;
 use flatflow_core::trajectory::RefSample;
 use flatflow_msgs::{self as msg, topics, SeqStamp};
 use flatflow_service::{flat_from_msg, input_to_msg, window_samples, ServiceError, ServiceOptions};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// The control law.
 pub enum Law {
@@ -128,6 +128,8 @@ pub struct ControllerService<B: Bus> {
     timing_pub: B::Pub<msg::Timing>,
     report_pub: B::Pub<msg::Report>,
     opts: ServiceOptions,
+    /// Real time: ticks skipped because fresh inputs did not arrive in time.
+    skipped_ticks: u64,
 }
 
 impl<B: Bus> ControllerService<B> {
@@ -148,6 +150,7 @@ impl<B: Bus> ControllerService<B> {
             timing_pub: bus.publisher(topics::TIMING)?,
             report_pub: bus.publisher(topics::REPORT)?,
             opts,
+            skipped_ticks: 0,
         })
     }
 
@@ -159,10 +162,23 @@ impl<B: Bus> ControllerService<B> {
     /// Answers every running tick until the END clock. Returns ticks answered.
     pub fn run(mut self) -> Result<u64, ServiceError> {
         loop {
-            let Some(c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
+            let Some(mut c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
                 return Err(self.timeout("clock", "plant"));
             };
+            if self.opts.realtime.is_some() {
+                // Behind the wall clock: answer the newest tick only.
+                while let Some(newer) = self.clock_sub.try_recv()? {
+                    self.skipped_ticks += u64::from(c.phase != msg::PHASE_END);
+                    c = newer;
+                }
+            }
             if c.phase == msg::PHASE_END {
+                if self.skipped_ticks > 0 {
+                    tracing::warn!(
+                        skipped = self.skipped_ticks,
+                        "controller skipped ticks to keep up with real time"
+                    );
+                }
                 let counts = [
                     (topics::COMMAND.name, self.cmd_pub.published()),
                     (topics::CONTROLLER_DIAG.name, self.diag_pub.published()),
@@ -180,13 +196,27 @@ impl<B: Bus> ControllerService<B> {
     }
 
     fn tick(&mut self, tick: u64, stamp: u64) -> Result<(), ServiceError> {
-        let t = self.opts.timeout;
-        let Some((flat, _)) = recv_matching(&mut self.flat_sub, t, |f| f.header.stamp_ns >= stamp)?
-        else {
-            return Err(self.timeout(&format!("flat state at {stamp} ns"), "estimator"));
+        // Real time: inputs older than this tick are useless; wait at most half a period.
+        let t = match self.opts.realtime {
+            Some(rt) => Duration::from_secs_f64(0.5 / self.rate_hz / rt.speed),
+            None => self.opts.timeout,
         };
-        let Some((window, _)) = recv_matching(&mut self.ref_sub, t, |w| w.tick >= tick)? else {
-            return Err(self.timeout(&format!("reference window of tick {tick}"), "shaper"));
+        let flat = recv_matching(&mut self.flat_sub, t, |f| f.header.stamp_ns >= stamp)?;
+        let window = match flat {
+            Some(_) => recv_matching(&mut self.ref_sub, t, |w| w.tick >= tick)?,
+            None => None,
+        };
+        let (Some((flat, _)), Some((window, _))) = (flat, window) else {
+            if self.opts.realtime.is_some() {
+                self.skipped_ticks += 1;
+                return Ok(());
+            }
+            let (what, peer) = if flat.is_none() {
+                (format!("flat state at {stamp} ns"), "estimator")
+            } else {
+                (format!("reference window of tick {tick}"), "shaper")
+            };
+            return Err(self.timeout(&what, peer));
         };
         let started = Instant::now();
         let out = self

@@ -49,6 +49,7 @@ pub(crate) fn decode_for(topic: &str, bytes: &[u8]) -> Option<Result<Decoded, Ms
         t if t == CONTROLLER_DIAG.name => plain(CONTROLLER_DIAG, bytes),
         t if t == TIMING.name => plain(TIMING, bytes),
         t if t == REPORT.name => plain(REPORT, bytes),
+        t if t == REALTIME.name => plain(REALTIME, bytes),
         _ => return None,
     })
 }

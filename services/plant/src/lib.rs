@@ -22,6 +22,8 @@ pub struct PlantStats {
     pub measurements: u64,
     /// Commands for an older tick that were skipped.
     pub stale_commands: u64,
+    /// Real-time mode: ticks flown on the failsafe hover because commands were too old.
+    pub failsafe_ticks: u64,
 }
 
 /// The plant, with its bus endpoints created (ready for the run).
@@ -32,6 +34,7 @@ pub struct Plant<B: Bus> {
     clock_pub: B::Pub<msg::Clock>,
     cmd_sub: B::Sub<msg::Command>,
     report_pub: B::Pub<msg::Report>,
+    rt_pub: Option<B::Pub<msg::RealtimeDiag>>,
     n_ticks: u64,
     meas_per_tick: u64,
     steps_per_meas: u64,
@@ -63,6 +66,10 @@ impl<B: Bus> Plant<B> {
             clock_pub: bus.publisher(topics::CLOCK)?,
             cmd_sub: bus.subscriber(topics::COMMAND)?,
             report_pub: bus.publisher(topics::REPORT)?,
+            rt_pub: opts
+                .realtime
+                .map(|_| bus.publisher(topics::REALTIME))
+                .transpose()?,
             n_ticks,
             meas_per_tick,
             steps_per_meas: (v.physics_hz / v.measurement_hz).round() as u64,
@@ -72,8 +79,11 @@ impl<B: Bus> Plant<B> {
         })
     }
 
-    /// Runs the whole flight in lock-step.
+    /// Runs the whole flight: in lock-step, or paced by the wall clock in real-time mode.
     pub fn run(mut self) -> Result<PlantStats, ServiceError> {
+        if let Some(rt) = self.opts.realtime {
+            return self.run_realtime(rt);
+        }
         let mut index = 0u64; // measurement index; stamp = index * meas_ns
         for tick in 0..self.n_ticks {
             let mut u = Input::default();
@@ -89,6 +99,11 @@ impl<B: Bus> Plant<B> {
             }
             self.stats.ticks += 1;
         }
+        self.finish(index)
+    }
+
+    /// Final measurement, END clock, report.
+    fn finish(mut self, index: u64) -> Result<PlantStats, ServiceError> {
         self.publish_sample(index)?;
         let end = msg::Clock {
             header: SeqStamp::at(index * self.meas_ns),
@@ -96,11 +111,14 @@ impl<B: Bus> Plant<B> {
             phase: msg::PHASE_END,
         };
         self.clock_pub.publish(end)?;
-        let counts = [
+        let mut counts = vec![
             (topics::MEASUREMENT.name, self.meas_pub.published()),
             (topics::TRUE_STATE.name, self.truth_pub.published()),
             (topics::CLOCK.name, self.clock_pub.published()),
         ];
+        if let Some(p) = &self.rt_pub {
+            counts.push((topics::REALTIME.name, p.published()));
+        }
         self.report_pub
             .publish(msg::Report::new("plant", end.header.stamp_ns, &counts))?;
         Ok(self.stats)
@@ -137,6 +155,8 @@ impl<B: Bus> Plant<B> {
         Ok(input_from_msg(&cmd))
     }
 }
+
+mod realtime;
 
 fn measurement_msg(m: &Measured, stamp: u64) -> msg::Measurement {
     msg::Measurement {
