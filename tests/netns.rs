@@ -1,0 +1,111 @@
+//! Across machines: two hosts with their own addresses (network namespaces joined by a veth
+//! pair, made by this test), the vehicle side (plant, logger) on one and the ground station
+//! (estimator, reference, shaper, controller) on the other, over zenoh. The bag must equal
+//! the one-host in-process bag message for message.
+
+mod common;
+
+use common::*;
+use flatflow::pipeline::run_inproc;
+use flatflow_bag::Bag;
+use flatflow_core::config::ControllerKind;
+use flatflow_msgs::topics;
+use flatflow_service::ServiceOptions;
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+
+/// Two namespaces and a veth pair; removed on drop.
+struct Hosts {
+    a: String,
+    b: String,
+    addr_a: String,
+}
+
+fn ip(args: &[&str]) {
+    let out = Command::new("ip").args(args).output().expect("iproute2 is installed");
+    assert!(out.status.success(), "ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr));
+}
+
+impl Hosts {
+    fn new() -> Self {
+        let id = std::process::id();
+        let (a, b) = (format!("ffa{id}"), format!("ffb{id}"));
+        let (va, vb) = (format!("va{id}"), format!("vb{id}"));
+        let net = format!("10.213.{}", id % 250);
+        let h = Hosts { a: a.clone(), b: b.clone(), addr_a: format!("{net}.1") };
+        ip(&["netns", "add", &a]);
+        ip(&["netns", "add", &b]);
+        ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb]);
+        ip(&["link", "set", &va, "netns", &a]);
+        ip(&["link", "set", &vb, "netns", &b]);
+        ip(&["-n", &a, "addr", "add", &format!("{net}.1/24"), "dev", &va]);
+        ip(&["-n", &b, "addr", "add", &format!("{net}.2/24"), "dev", &vb]);
+        for (ns, dev) in [(&a, &va), (&b, &vb)] {
+            ip(&["-n", ns, "link", "set", dev, "up"]);
+            ip(&["-n", ns, "link", "set", "lo", "up"]);
+        }
+        h
+    }
+
+    fn start(&self, host: &str, name: &str, config: &Path, extra: &[&str]) -> Child {
+        let ns = format!("net{}", std::process::id());
+        let mut c = Command::new("ip")
+            .args(["netns", "exec", host, env!("CARGO_BIN_EXE_flatflow"), "service", name, "--transport", "zenoh", "--namespace", &ns, "--config"])
+            .arg(config)
+            .args(extra)
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("ip netns exec");
+        let mut line = String::new();
+        BufReader::new(c.stdout.take().expect("stdout")).read_line(&mut line).expect("READY");
+        assert!(line.starts_with("READY"), "{name} on {host}: {line:?}");
+        c
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        for ns in [&self.a, &self.b] {
+            let _ = Command::new("ip").args(["netns", "del", ns]).status();
+        }
+    }
+}
+
+fn content(bag: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+    let bag = Bag::open(bag).unwrap();
+    let mut per: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
+    for m in bag.messages.iter().filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str())) {
+        per.entry(m.topic.clone()).or_default().push((m.log_time_ns, m.data.clone()));
+    }
+    per.values_mut().for_each(|v| v.sort());
+    per
+}
+
+#[test]
+fn two_hosts_over_zenoh_give_the_one_host_bag() {
+    let dir = tmp();
+    let cfg = short_config(ControllerKind::Fmpc, true, 8);
+    let reference = bag_in(&dir, "one-host.mcap");
+    run_inproc(&cfg, &reference, ServiceOptions::default()).unwrap();
+    let config = dir.path().join("run.toml");
+    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let bag = bag_in(&dir, "two-hosts.mcap");
+    let hosts = Hosts::new();
+    let endpoint = format!("tcp/{}:7447", hosts.addr_a);
+    let connect = ["--connect", endpoint.as_str()];
+    let mut children = vec![hosts.start(&hosts.a, "logger", &config, &["--listen", &endpoint, "--bag", bag.to_str().unwrap()])];
+    for name in ["estimator", "reference", "shaper", "controller"] {
+        children.push(hosts.start(&hosts.b, name, &config, &connect));
+    }
+    children.push(hosts.start(&hosts.a, "plant", &config, &connect));
+    for c in children.iter_mut().rev() {
+        assert!(c.wait().unwrap().success());
+    }
+    let (a, b) = (content(&reference), content(&bag));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (topic, msgs) in &a {
+        assert!(msgs == &b[topic], "{topic} differs between one host and two");
+    }
+}
