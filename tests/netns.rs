@@ -24,8 +24,16 @@ struct Hosts {
 }
 
 fn ip(args: &[&str]) {
-    let out = Command::new("ip").args(args).output().expect("iproute2 is installed");
-    assert!(out.status.success(), "ip {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr));
+    let out = Command::new("ip")
+        .args(args)
+        .output()
+        .expect("iproute2 is installed");
+    assert!(
+        out.status.success(),
+        "ip {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 impl Hosts {
@@ -34,7 +42,11 @@ impl Hosts {
         let (a, b) = (format!("ffa{id}"), format!("ffb{id}"));
         let (va, vb) = (format!("va{id}"), format!("vb{id}"));
         let net = format!("10.213.{}", id % 250);
-        let h = Hosts { a: a.clone(), b: b.clone(), addr_a: format!("{net}.1") };
+        let h = Hosts {
+            a: a.clone(),
+            b: b.clone(),
+            addr_a: format!("{net}.1"),
+        };
         ip(&["netns", "add", &a]);
         ip(&["netns", "add", &b]);
         ip(&["link", "add", &va, "type", "veth", "peer", "name", &vb]);
@@ -52,14 +64,28 @@ impl Hosts {
     fn start(&self, host: &str, name: &str, config: &Path, extra: &[&str]) -> Child {
         let ns = format!("net{}", std::process::id());
         let mut c = Command::new("ip")
-            .args(["netns", "exec", host, env!("CARGO_BIN_EXE_flatflow"), "service", name, "--transport", "zenoh", "--namespace", &ns, "--config"])
+            .args([
+                "netns",
+                "exec",
+                host,
+                env!("CARGO_BIN_EXE_flatflow"),
+                "service",
+                name,
+                "--transport",
+                "zenoh",
+                "--namespace",
+                &ns,
+                "--config",
+            ])
             .arg(config)
             .args(extra)
             .stdout(Stdio::piped())
             .spawn()
             .expect("ip netns exec");
         let mut line = String::new();
-        BufReader::new(c.stdout.take().expect("stdout")).read_line(&mut line).expect("READY");
+        BufReader::new(c.stdout.take().expect("stdout"))
+            .read_line(&mut line)
+            .expect("READY");
         assert!(line.starts_with("READY"), "{name} on {host}: {line:?}");
         c
     }
@@ -76,8 +102,14 @@ impl Drop for Hosts {
 fn content(bag: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
     let bag = Bag::open(bag).unwrap();
     let mut per: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-    for m in bag.messages.iter().filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str())) {
-        per.entry(m.topic.clone()).or_default().push((m.log_time_ns, m.data.clone()));
+    for m in bag
+        .messages
+        .iter()
+        .filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str()))
+    {
+        per.entry(m.topic.clone())
+            .or_default()
+            .push((m.log_time_ns, m.data.clone()));
     }
     per.values_mut().for_each(|v| v.sort());
     per
@@ -95,7 +127,12 @@ fn two_hosts_over_zenoh_give_the_one_host_bag() {
     let hosts = Hosts::new();
     let endpoint = format!("tcp/{}:7447", hosts.addr_a);
     let connect = ["--connect", endpoint.as_str()];
-    let mut children = vec![hosts.start(&hosts.a, "logger", &config, &["--listen", &endpoint, "--bag", bag.to_str().unwrap()])];
+    let mut children = vec![hosts.start(
+        &hosts.a,
+        "logger",
+        &config,
+        &["--listen", &endpoint, "--bag", bag.to_str().unwrap()],
+    )];
     for name in ["estimator", "reference", "shaper", "controller"] {
         children.push(hosts.start(&hosts.b, name, &config, &connect));
     }
@@ -106,6 +143,9 @@ fn two_hosts_over_zenoh_give_the_one_host_bag() {
     let (a, b) = (content(&reference), content(&bag));
     assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
     for (topic, msgs) in &a {
-        assert!(msgs == &b[topic], "{topic} differs between one host and two");
+        assert!(
+            msgs == &b[topic],
+            "{topic} differs between one host and two"
+        );
     }
 }

@@ -76,19 +76,11 @@ fn assert_same(a: &Path, b: &Path, what: &str) {
     }
 }
 
-fn iceoryx2_files(namespace_hint: &str) -> Vec<String> {
-    let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2"] {
-        if let Ok(entries) = std::fs::read_dir(dir) {
-            for e in entries.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                if name.contains(namespace_hint) {
-                    found.push(format!("{dir}/{name}"));
-                }
-            }
-        }
-    }
-    found
+/// iceoryx2 node entries (one per live or stale process node).
+fn iceoryx2_nodes() -> usize {
+    std::fs::read_dir("/tmp/iceoryx2/nodes")
+        .map(|d| d.count())
+        .unwrap_or(0)
 }
 
 #[test]
@@ -99,10 +91,16 @@ fn bags_are_identical_over_inproc_iceoryx2_and_zenoh() {
         .map(|t| (t.to_string(), dir.path().join(format!("{t}.mcap"))))
         .collect();
     let mut rms = Vec::new();
+    let nodes_before = iceoryx2_nodes();
     for (t, p) in &paths {
         let v = fly(t, p);
         rms.push(v["metrics"]["rms_7hz"].as_f64().expect("rms"));
     }
+    assert_eq!(
+        iceoryx2_nodes(),
+        nodes_before,
+        "an iceoryx2 run leaves no node behind"
+    );
     assert_same(&paths[0].1, &paths[1].1, "inproc vs iceoryx2");
     assert_same(&paths[0].1, &paths[2].1, "inproc vs zenoh");
     assert!(

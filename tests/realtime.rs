@@ -126,11 +126,10 @@ fn killed_controller_means_hover_then_a_restarted_one_takes_over() {
     // During the failsafe the plant applied the hover command.
     let b = Bag::open(&bag).unwrap();
     let truth = b.decode(&topics::TRUE_STATE).unwrap();
-    let gap_ns = (flags[last].0 as u64) * 100_000_000;
+    let gap_ns = flags[last].0 * 100_000_000;
     let at_gap = truth
         .iter()
-        .filter(|t| t.header.stamp_ns + 50_000_000 == gap_ns)
-        .last()
+        .rfind(|t| t.header.stamp_ns + 50_000_000 == gap_ns)
         .expect("true state in the gap");
     assert!(
         at_gap.cmd_applied.iter().all(|c| *c == 0.0),

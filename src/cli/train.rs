@@ -137,7 +137,7 @@ fn check_export(path: &Path, out: &TrainOutcome) -> Result<f32> {
         .zip(candle.iter().flatten())
         .map(|(a, b)| (a - b).abs())
         .fold(0f32, f32::max);
-    if !(diff <= 1e-4) {
+    if diff.is_nan() || diff > 1e-4 {
         bail!("the exported model differs from candle by {diff} on the validation inputs");
     }
     Ok(diff)

@@ -171,7 +171,7 @@ fn states_by_stamp(bag: &Bag, source: StateSource) -> Result<BTreeMap<u64, FlatX
 /// The tuple of the tick of window `w`, if its states and enough points exist.
 fn tuple(w: &ReferenceWindow, states: &BTreeMap<u64, FlatXY>) -> Option<Sample> {
     let pts = w.valid();
-    if pts.len() < N_AHEAD + 1 || !(w.dt_s > 0.0) {
+    if pts.len() < N_AHEAD + 1 || w.dt_s.is_nan() || w.dt_s <= 0.0 {
         return None;
     }
     let t = w.header.stamp_ns;
