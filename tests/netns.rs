@@ -7,11 +7,8 @@ mod common;
 
 use common::*;
 use flatflow::pipeline::run_inproc;
-use flatflow_bag::Bag;
 use flatflow_core::config::ControllerKind;
-use flatflow_msgs::topics;
 use flatflow_service::ServiceOptions;
-use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
@@ -99,22 +96,6 @@ impl Drop for Hosts {
     }
 }
 
-fn content(bag: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
-    let bag = Bag::open(bag).unwrap();
-    let mut per: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-    for m in bag
-        .messages
-        .iter()
-        .filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str()))
-    {
-        per.entry(m.topic.clone())
-            .or_default()
-            .push((m.log_time_ns, m.data.clone()));
-    }
-    per.values_mut().for_each(|v| v.sort());
-    per
-}
-
 #[test]
 fn two_hosts_over_zenoh_give_the_one_host_bag() {
     let dir = tmp();
@@ -140,12 +121,5 @@ fn two_hosts_over_zenoh_give_the_one_host_bag() {
     for c in children.iter_mut().rev() {
         assert!(c.wait().unwrap().success());
     }
-    let (a, b) = (content(&reference), content(&bag));
-    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
-    for (topic, msgs) in &a {
-        assert!(
-            msgs == &b[topic],
-            "{topic} differs between one host and two"
-        );
-    }
+    assert_same_bags(&reference, &bag, "one host vs two");
 }

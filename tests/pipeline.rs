@@ -9,7 +9,6 @@ use flatflow_bag::Bag;
 use flatflow_core::config::{ControllerKind, RunConfig};
 use flatflow_msgs::topics;
 use flatflow_service::ServiceOptions;
-use std::collections::BTreeMap;
 
 #[test]
 fn fmpc_flight_records_every_topic_with_consistent_counts() {
@@ -76,34 +75,17 @@ fn same_seed_same_bag_different_seed_different_bag() {
         run_inproc(&cfg, &p, ServiceOptions::default()).unwrap();
         Bag::open(&p).unwrap()
     };
-    let (a, b, c) = (run(5, "a.mcap"), run(5, "b.mcap"), run(6, "c.mcap"));
-    // Per topic: threads interleave topics (and the publishers of a shared topic such as
-    // /system/report) differently from run to run, but every topic's messages must be
-    // identical to the byte. Sorting by (stamp, bytes) keeps a single publisher's order.
-    let content = |bag: &Bag| {
-        let mut per_topic: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-        for m in bag
-            .messages
-            .iter()
-            .filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str()))
-        {
-            per_topic
-                .entry(m.topic.clone())
-                .or_default()
-                .push((m.log_time_ns, m.data.clone()));
-        }
-        per_topic.values_mut().for_each(|v| v.sort());
-        per_topic
-    };
-    let (ca, cb) = (content(&a), content(&b));
-    assert_eq!(ca.keys().collect::<Vec<_>>(), cb.keys().collect::<Vec<_>>());
-    for (topic, msgs) in &ca {
-        assert!(
-            msgs == &cb[topic],
-            "{topic} differs between two runs with the same seed"
-        );
-    }
-    assert_ne!(content(&a), content(&c), "the seed must matter");
+    let (a, b, _c) = (run(5, "a.mcap"), run(5, "b.mcap"), run(6, "c.mcap"));
+    assert_same_bags(
+        &dir.path().join("a.mcap"),
+        &dir.path().join("b.mcap"),
+        "same seed",
+    );
+    assert_ne!(
+        bag_content(&dir.path().join("a.mcap")),
+        bag_content(&dir.path().join("c.mcap")),
+        "the seed must matter"
+    );
     assert_eq!(a.metadata, b.metadata);
 }
 

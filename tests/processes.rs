@@ -7,7 +7,6 @@ mod common;
 
 use flatflow_bag::Bag;
 use flatflow_msgs::topics;
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
@@ -44,38 +43,6 @@ fn fly(transport: &str, bag: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("JSON summary")
 }
 
-/// Every recorded message per topic, canonically ordered, wall-clock topics aside.
-fn content(bag: &Path) -> BTreeMap<String, Vec<(u64, Vec<u8>)>> {
-    let bag = Bag::open(bag).expect("bag opens");
-    assert!(!bag.truncated);
-    let mut per_topic: BTreeMap<String, Vec<(u64, Vec<u8>)>> = BTreeMap::new();
-    for m in bag
-        .messages
-        .iter()
-        .filter(|m| !topics::WALL_CLOCK_TOPICS.contains(&m.topic.as_str()))
-    {
-        per_topic
-            .entry(m.topic.clone())
-            .or_default()
-            .push((m.log_time_ns, m.data.clone()));
-    }
-    per_topic.values_mut().for_each(|v| v.sort());
-    per_topic
-}
-
-fn assert_same(a: &Path, b: &Path, what: &str) {
-    let (ca, cb) = (content(a), content(b));
-    assert_eq!(
-        ca.keys().collect::<Vec<_>>(),
-        cb.keys().collect::<Vec<_>>(),
-        "{what}: topics"
-    );
-    for (topic, msgs) in &ca {
-        assert_eq!(msgs.len(), cb[topic].len(), "{what}: count on {topic}");
-        assert!(msgs == &cb[topic], "{what}: {topic} differs");
-    }
-}
-
 /// iceoryx2 node entries (one per live or stale process node).
 fn iceoryx2_nodes() -> usize {
     std::fs::read_dir("/tmp/iceoryx2/nodes")
@@ -101,8 +68,8 @@ fn bags_are_identical_over_inproc_iceoryx2_and_zenoh() {
         nodes_before,
         "an iceoryx2 run leaves no node behind"
     );
-    assert_same(&paths[0].1, &paths[1].1, "inproc vs iceoryx2");
-    assert_same(&paths[0].1, &paths[2].1, "inproc vs zenoh");
+    common::assert_same_bags(&paths[0].1, &paths[1].1, "inproc vs iceoryx2");
+    common::assert_same_bags(&paths[0].1, &paths[2].1, "inproc vs zenoh");
     assert!(
         rms.windows(2).all(|w| w[0] == w[1]),
         "RMS must be equal: {rms:?}"
