@@ -6,7 +6,7 @@ use clap::{Args, ValueEnum};
 use flatflow::pipeline::run_inproc;
 use flatflow::setup::build;
 use flatflow_analysis::{analyze_bag, write_json, write_report, AnalyzeOptions};
-use flatflow_core::config::ControllerKind;
+use flatflow_core::config::{ControllerKind, ShaperKind};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 
@@ -19,14 +19,26 @@ pub enum Method {
     Fmpc,
     /// FMPC with input limits as flat-space bounds (beyond the paper).
     FmpcC,
+    /// FMPC with the DNN reference shaper (models/dnn.onnx).
+    FmpcDnn,
+    /// FMPC with the DenseNet reference shaper (models/densenet.onnx).
+    FmpcDensenet,
 }
 
 impl Method {
     fn controller(self) -> (ControllerKind, bool) {
         match self {
             Method::Pd => (ControllerKind::Pd, false),
-            Method::Fmpc => (ControllerKind::Fmpc, false),
             Method::FmpcC => (ControllerKind::Fmpc, true),
+            _ => (ControllerKind::Fmpc, false),
+        }
+    }
+
+    fn shaper(self) -> ShaperKind {
+        match self {
+            Method::FmpcDnn => ShaperKind::Dnn,
+            Method::FmpcDensenet => ShaperKind::Densenet,
+            _ => ShaperKind::None,
         }
     }
 }
@@ -72,6 +84,7 @@ pub fn main(a: ExperimentArgs) -> Result<()> {
                 let (kind, constrained) = m.controller();
                 choice.controller = Some(kind);
                 choice.constrained = Some(constrained);
+                choice.shaper = m.shaper();
                 choice.trajectory = traj.clone();
                 choice.seed = seed;
                 let cfg = build(&choice)?;
