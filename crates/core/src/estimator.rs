@@ -189,7 +189,7 @@ mod tests {
             let s = est.update(&m, 0.01);
             if k > 200 {
                 let t = v.truth().state;
-                err_est += (s.pos[0] - t.pos[0]).powi(2) + (s.vel[0] - t.vel[0]).powi(2) * 0.0;
+                err_est += (s.pos[0] - t.pos[0]).powi(2);
                 err_raw += (m.pos[0] - t.pos[0]).powi(2);
                 n += 1.0;
             }

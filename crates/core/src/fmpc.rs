@@ -192,7 +192,7 @@ impl Fmpc {
     pub fn step(&mut self, z: &FlatState, window: &[RefSample]) -> FmpcStep {
         let usable = window.len() >= self.window_len() && flat_is_finite(z);
         if !usable {
-            return self.fallback(0);
+            return self.fallback();
         }
         let psi0 = if self.cfg.constrained { z.psi } else { 0.0 };
         let (c, s) = (psi0.cos(), psi0.sin());
@@ -220,7 +220,7 @@ impl Fmpc {
         for (axis, (s0, r)) in self.axes.iter_mut().zip(inputs) {
             match axis.solve(s0, r) {
                 Some(sol) => sols.push(sol),
-                None => return self.fallback(0),
+                None => return self.fallback(),
             }
         }
         self.plan = world_plan(&sols, psi0, h);
@@ -259,7 +259,7 @@ impl Fmpc {
     }
 
     /// Uses the shifted previous plan for up to `fallback_ticks` ticks, then hovers.
-    fn fallback(&mut self, iterations: u32) -> FmpcStep {
+    fn fallback(&mut self) -> FmpcStep {
         self.fallback_count += 1;
         self.ticks_since_plan += 1;
         let j = self.ticks_since_plan;
@@ -285,21 +285,12 @@ impl Fmpc {
             z_op,
             v_op,
             outcome,
-            iterations,
+            iterations: 0,
             active_bounds: 0,
-            cost: f64::NAN,
+            // No plan was optimized this tick: no cost to report.
+            cost: 0.0,
             fallback_count: self.fallback_count,
         }
-        .with_finite_cost()
-    }
-}
-
-impl FmpcStep {
-    fn with_finite_cost(mut self) -> Self {
-        if !self.cost.is_finite() {
-            self.cost = 0.0;
-        }
-        self
     }
 }
 

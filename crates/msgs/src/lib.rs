@@ -6,6 +6,40 @@
 //! codec: [`encode`] and [`decode`] are the one place where bytes become messages.
 #![deny(missing_docs)]
 
+/// The `ros2msg` schema of `schemas/$file`: the definition, then every dependency
+/// (SeqStamp always, plus the listed ones) after a line of 80 '=' and `MSG: pkg/Type`.
+macro_rules! schema {
+    ($file:literal $(, $dep:literal)*) => {
+        concat!(
+            include_str!(concat!("../../../schemas/", $file)),
+            "\n================================================================================\nMSG: flatflow_msgs/SeqStamp\n",
+            include_str!("../../../schemas/SeqStamp.msg")
+            $(, "\n================================================================================\nMSG: flatflow_msgs/", $dep, "\n",
+              include_str!(concat!("../../../schemas/", $dep, ".msg")))*
+        )
+    };
+}
+
+/// Implements [`Message`] for a struct with a `header` field; `$floats` lists its floats.
+macro_rules! message {
+    ($ty:ident, $schema:expr, |$m:ident| $floats:expr) => {
+        impl $crate::Message for $ty {
+            const TYPE_NAME: &'static str = concat!("flatflow_msgs/msg/", stringify!($ty));
+            const SCHEMA: &'static str = $schema;
+            fn header(&self) -> &$crate::SeqStamp {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut $crate::SeqStamp {
+                &mut self.header
+            }
+            fn floats(&self) -> Vec<f64> {
+                let $m = self;
+                $floats
+            }
+        }
+    };
+}
+
 mod codec;
 mod system;
 mod types;

@@ -1,6 +1,6 @@
 //! System messages: the start-up handshake and the end-of-run publication counts.
 
-use crate::{Message, SeqStamp};
+use crate::SeqStamp;
 use serde::{Deserialize, Serialize};
 
 #[cfg(feature = "iceoryx2")]
@@ -112,42 +112,8 @@ impl Report {
     }
 }
 
-macro_rules! system_message {
-    ($ty:ident, $schema:expr) => {
-        impl Message for $ty {
-            const TYPE_NAME: &'static str = concat!("flatflow_msgs/msg/", stringify!($ty));
-            const SCHEMA: &'static str = $schema;
-            fn header(&self) -> &SeqStamp {
-                &self.header
-            }
-            fn header_mut(&mut self) -> &mut SeqStamp {
-                &mut self.header
-            }
-            fn floats(&self) -> Vec<f64> {
-                Vec::new()
-            }
-        }
-    };
-}
-
-system_message!(
-    Hello,
-    concat!(
-        include_str!("../../../schemas/Hello.msg"),
-        "\n================================================================================\nMSG: flatflow_msgs/SeqStamp\n",
-        include_str!("../../../schemas/SeqStamp.msg")
-    )
-);
-system_message!(
-    Report,
-    concat!(
-        include_str!("../../../schemas/Report.msg"),
-        "\n================================================================================\nMSG: flatflow_msgs/SeqStamp\n",
-        include_str!("../../../schemas/SeqStamp.msg"),
-        "\n================================================================================\nMSG: flatflow_msgs/TopicCount\n",
-        include_str!("../../../schemas/TopicCount.msg")
-    )
-);
+message!(Hello, schema!("Hello.msg"), |_m| Vec::new());
+message!(Report, schema!("Report.msg", "TopicCount"), |_m| Vec::new());
 
 #[cfg(test)]
 mod tests {

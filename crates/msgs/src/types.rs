@@ -1,6 +1,5 @@
 //! The message structs. Field order matches the `.msg` files in `schemas/` (CDR is positional).
 
-use crate::Message;
 use serde::{Deserialize, Serialize};
 use serde_big_array::BigArray;
 
@@ -9,34 +8,6 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Most reference points a [`ReferenceWindow`] can carry (horizon 127 plus the current point).
 pub const MAX_REF_POINTS: usize = 128;
-
-macro_rules! schema {
-    ($file:literal) => {
-        concat!(include_str!(concat!("../../../schemas/", $file)), "\n================================================================================\nMSG: flatflow_msgs/SeqStamp\n", include_str!("../../../schemas/SeqStamp.msg"))
-    };
-    ($file:literal, refpoint) => {
-        concat!(schema!($file), "\n================================================================================\nMSG: flatflow_msgs/RefPoint\n", include_str!("../../../schemas/RefPoint.msg"))
-    };
-}
-
-macro_rules! message {
-    ($ty:ident, $schema:expr, |$m:ident| $floats:expr) => {
-        impl Message for $ty {
-            const TYPE_NAME: &'static str = concat!("flatflow_msgs/msg/", stringify!($ty));
-            const SCHEMA: &'static str = $schema;
-            fn header(&self) -> &SeqStamp {
-                &self.header
-            }
-            fn header_mut(&mut self) -> &mut SeqStamp {
-                &mut self.header
-            }
-            fn floats(&self) -> Vec<f64> {
-                let $m = self;
-                $floats
-            }
-        }
-    };
-}
 
 /// Sequence number and simulated-time stamp carried by every message.
 #[repr(C)]
@@ -193,7 +164,7 @@ pub struct ReferenceWindow {
 }
 message!(
     ReferenceWindow,
-    schema!("ReferenceWindow.msg", refpoint),
+    schema!("ReferenceWindow.msg", "RefPoint"),
     |m| {
         let mut v = vec![m.dt_s];
         v.extend(m.points.iter().flat_map(RefPoint::floats));
