@@ -64,7 +64,11 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let controller = ControllerService::new(&bus, cfg, opts)?;
     let window = controller.window_len();
     let reference = ReferenceService::new(&bus, traj, 1.0 / cfg.controller.rate_hz, window, opts)?;
-    let shaper = ShaperService::new(&bus, flatflow_shaper::build(cfg.shaper)?, opts)?;
+    let shaper = ShaperService::new(
+        &bus,
+        flatflow_shaper::build(cfg.shaper, cfg.shaper_model.as_deref())?,
+        opts,
+    )?;
     let estimator = EstimatorService::new(&bus, cfg, opts)?;
     let plant = Plant::new(&bus, cfg, (start.pos, start.yaw), n_ticks, opts)?;
     let stop = AtomicBool::new(false);

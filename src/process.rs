@@ -157,7 +157,11 @@ fn serve<B: Bus>(
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         ServiceKind::Shaper => {
-            let s = ShaperService::new(bus, flatflow_shaper::build(cfg.shaper)?, opts)?;
+            let s = ShaperService::new(
+                bus,
+                flatflow_shaper::build(cfg.shaper, cfg.shaper_model.as_deref())?,
+                opts,
+            )?;
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         _ => {

@@ -49,6 +49,9 @@ pub struct RunChoice {
     pub wind: Option<[f64; 3]>,
     /// Gust standard deviation override, m/s.
     pub gusts: Option<f64>,
+    /// Directory of the learned shapers' models (`<dir>/<shaper>.onnx`) instead of
+    /// `models/`; its name is appended to the label ("FMPC+DNN (broad)").
+    pub models_dir: Option<PathBuf>,
 }
 
 impl Default for RunChoice {
@@ -69,6 +72,7 @@ impl Default for RunChoice {
             label: None,
             wind: None,
             gusts: None,
+            models_dir: None,
         }
     }
 }
@@ -133,8 +137,13 @@ pub fn build(choice: &RunChoice) -> Result<RunConfig> {
             trajectory.name
         );
     }
+    let shaper_model = shaper_model(choice)?;
     let label = choice.label.clone().unwrap_or_else(|| {
-        method_label(controller.kind, controller.fmpc.constrained, choice.shaper)
+        let base = method_label(controller.kind, controller.fmpc.constrained, choice.shaper);
+        match (&shaper_model, &choice.models_dir) {
+            (Some(_), Some(dir)) => format!("{base} ({})", dir_name(dir)),
+            _ => base,
+        }
     });
     let cfg = RunConfig {
         label,
@@ -144,9 +153,31 @@ pub fn build(choice: &RunChoice) -> Result<RunConfig> {
         model,
         controller,
         shaper: choice.shaper,
+        shaper_model,
         trajectory,
         trajectory_options: choice.options,
     };
     cfg.validate().context("run configuration")?;
     Ok(cfg)
+}
+
+/// The learned shaper's model file from `--models DIR`, made absolute so that every service
+/// process finds it whatever its working directory.
+fn shaper_model(choice: &RunChoice) -> Result<Option<PathBuf>> {
+    let (Some(dir), Some(default)) = (
+        &choice.models_dir,
+        flatflow_shaper::model_path(choice.shaper),
+    ) else {
+        return Ok(None);
+    };
+    let file = dir.join(default.file_name().context("model file name")?);
+    let abs = std::fs::canonicalize(&file)
+        .with_context(|| format!("shaper model {} (from --models)", file.display()))?;
+    Ok(Some(abs))
+}
+
+fn dir_name(dir: &Path) -> String {
+    dir.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| dir.display().to_string())
 }

@@ -10,6 +10,15 @@ fn flatflow() -> Command {
     c
 }
 
+/// Fails the test with the command's stderr unless it exited 0.
+fn succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 #[test]
 fn run_json_then_analyze_the_bag() {
     let dir = common::tmp();
@@ -29,11 +38,7 @@ fn run_json_then_analyze_the_bag() {
         .arg(&bag)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let rms = v["metrics"]["rms_7hz"].as_f64().unwrap();
     assert!(rms > 0.0 && rms < 0.5, "{v}");
@@ -46,11 +51,7 @@ fn run_json_then_analyze_the_bag() {
         .arg("--json")
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeeded(&out);
     let again: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(
         again[0]["rms_7hz"].as_f64().unwrap(),
@@ -62,7 +63,7 @@ fn run_json_then_analyze_the_bag() {
 
 #[test]
 fn bad_input_gives_a_clear_error_and_exit_code() {
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
         (
             &["run", "--trajectory", "/nonexistent/t.toml"],
             "cannot read /nonexistent/t.toml",
@@ -70,6 +71,14 @@ fn bad_input_gives_a_clear_error_and_exit_code() {
         (&["run", "--vehicle", "Cargo.toml"], "vehicle file"),
         (&["analyze", "/nonexistent.mcap"], "nonexistent.mcap"),
         (&["run", "--wind", "1,2"], "three comma-separated numbers"),
+        (
+            &["run", "--shaper", "dnn", "--models", "/nonexistent"],
+            "shaper model /nonexistent/dnn.onnx (from --models)",
+        ),
+        (
+            &["study", "/nonexistent/study.toml"],
+            "reading /nonexistent/study.toml",
+        ),
     ];
     for (args, needle) in cases {
         let out = flatflow().args(args).output().unwrap();
@@ -78,4 +87,67 @@ fn bad_input_gives_a_clear_error_and_exit_code() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
+}
+
+/// The study runs every condition (wind, another vehicle) and summarizes them; the conditions
+/// really reach the plant (different errors) and the shaped method gets its improvement.
+#[test]
+fn study_flies_every_condition_and_writes_the_summary() {
+    let dir = common::tmp();
+    let file = dir.path().join("study.toml");
+    let study = format!(
+        r#"description = "test study"
+methods = ["fmpc", "fmpc-dnn"]
+trajectories = ["{}"]
+trials = 1
+[[conditions]]
+name = "calm"
+note = "nominal"
+[[conditions]]
+name = "windy"
+note = "3 m/s"
+wind_mps = [3.0, 0.0, 0.0]
+[[conditions]]
+name = "drag"
+note = "twice the drag"
+vehicle = "vehicles/ardrone-drag.toml"
+"#,
+        common::short_trajectory()
+    );
+    std::fs::write(&file, study).unwrap();
+    let out_dir = dir.path().join("out");
+    let out = flatflow()
+        .arg("study")
+        .arg(&file)
+        .arg("--bags")
+        .arg(dir.path().join("bags"))
+        .arg("--out")
+        .arg(&out_dir)
+        .args(["--settle", "0.5"])
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let summary = std::fs::read_to_string(out_dir.join("summary.md")).unwrap();
+    let mut fmpc_rms = Vec::new();
+    for name in ["calm", "windy", "drag"] {
+        let row = summary
+            .lines()
+            .find(|l| l.starts_with(&format!("| {name} |")))
+            .unwrap_or_else(|| panic!("no {name} row in\n{summary}"));
+        assert!(
+            row.contains(" %)"),
+            "shaped method without improvement: {row}"
+        );
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out_dir.join(name).join("metrics.json")).unwrap(),
+        )
+        .unwrap();
+        let runs = m["runs"].as_array().unwrap();
+        assert_eq!(runs.len(), 2, "{name}: one run per method");
+        fmpc_rms.push(runs[0]["rms_7hz"].as_f64().unwrap());
+    }
+    assert!(
+        fmpc_rms[0] != fmpc_rms[1] && fmpc_rms[0] != fmpc_rms[2],
+        "conditions must change the flight: {fmpc_rms:?}"
+    );
 }

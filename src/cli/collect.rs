@@ -32,9 +32,10 @@ pub struct CollectArgs {
     /// Training trajectories (names in CONFIG/trajectories), comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "train-1,train-2,train-3")]
     pub trajectories: Vec<String>,
-    /// Loops per direction: each trajectory is flown this many loops forward and reversed.
-    #[arg(long, default_value_t = 10)]
-    pub loops: u32,
+    /// Loops per direction: each trajectory is flown this many loops forward and reversed
+    /// [default: the trajectory file's `loops`: 10 for train-1..3, 3 for the random train-4..6].
+    #[arg(long)]
+    pub loops: Option<u32>,
     /// Directory of the training bags.
     #[arg(long, value_name = "DIR", default_value = "bags/train")]
     pub bags: PathBuf,
@@ -44,6 +45,10 @@ pub struct CollectArgs {
     /// Source of the reached flat states.
     #[arg(long, value_enum, default_value_t = StateArg::True)]
     pub state: StateArg,
+    /// Fly the constrained FMPC (input limits) instead of the paper's unconstrained one: data
+    /// for a shaper that will run in front of the constrained controller.
+    #[arg(long)]
+    pub constrained: bool,
     /// Do not fly: extract from the bags already in --bags.
     #[arg(long)]
     pub extract_only: bool,
@@ -107,10 +112,10 @@ fn fly_all(a: &CollectArgs, flights: &[(String, bool)]) -> Result<()> {
     for (i, (traj, reverse)) in flights.iter().enumerate() {
         let mut choice = a.flight.choice();
         choice.controller = Some(ControllerKind::Fmpc);
-        choice.constrained = Some(false);
+        choice.constrained = Some(a.constrained);
         choice.trajectory = traj.clone();
         choice.options = TrajectoryOptions {
-            loops: Some(a.loops),
+            loops: a.loops,
             reverse: *reverse,
             ..Default::default()
         };

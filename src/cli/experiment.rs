@@ -1,14 +1,16 @@
 //! `flatflow experiment`: the comparison grid and its report.
 
-use super::run::{default_bag, FlightArgs};
+use super::run::{default_bag, fly, FlightArgs};
+use super::service::TransportArg;
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use flatflow::pipeline::run_inproc;
 use flatflow::setup::build;
-use flatflow_analysis::{analyze_bag, write_json, write_report, AnalyzeOptions};
+use flatflow_analysis::{
+    analyze_bag, write_json, write_report_with, AnalyzeOptions, ReportOptions, RunAnalysis,
+};
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A method of the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -23,21 +25,27 @@ pub enum Method {
     FmpcDnn,
     /// FMPC with the DenseNet reference shaper (models/densenet.onnx).
     FmpcDensenet,
+    /// Constrained FMPC with the DNN reference shaper.
+    FmpcCDnn,
+    /// Constrained FMPC with the DenseNet reference shaper.
+    FmpcCDensenet,
 }
 
 impl Method {
     fn controller(self) -> (ControllerKind, bool) {
         match self {
             Method::Pd => (ControllerKind::Pd, false),
-            Method::FmpcC => (ControllerKind::Fmpc, true),
+            Method::FmpcC | Method::FmpcCDnn | Method::FmpcCDensenet => {
+                (ControllerKind::Fmpc, true)
+            }
             _ => (ControllerKind::Fmpc, false),
         }
     }
 
-    fn shaper(self) -> ShaperKind {
+    pub(crate) fn shaper(self) -> ShaperKind {
         match self {
-            Method::FmpcDnn => ShaperKind::Dnn,
-            Method::FmpcDensenet => ShaperKind::Densenet,
+            Method::FmpcDnn | Method::FmpcCDnn => ShaperKind::Dnn,
+            Method::FmpcDensenet | Method::FmpcCDensenet => ShaperKind::Densenet,
             _ => ShaperKind::None,
         }
     }
@@ -55,64 +63,136 @@ pub struct ExperimentArgs {
     /// Trials per method and trajectory (the paper: 3).
     #[arg(long, default_value_t = 3)]
     pub trials: u64,
+    /// The shaped methods are flown again with the models of each of these directories
+    /// (labelled with the directory's name: "FMPC+DNN (broad)").
+    #[arg(long, value_delimiter = ',', value_name = "DIR")]
+    pub extra_models: Vec<PathBuf>,
     /// Where the bags go.
     #[arg(long, default_value = "bags/experiment")]
     pub bags: PathBuf,
     /// Where the report goes.
     #[arg(long, default_value = "docs/results")]
     pub out: PathBuf,
+    /// Report title.
+    #[arg(long, default_value = "flatflow experiment")]
+    pub title: String,
+    /// Methods (report labels) drawn in the x-y plots: the paper's Figures 5-7 set plus the
+    /// constrained DenseNet; every method when none of these flew.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "PD,FMPC,FMPC+DNN,FMPC+DenseNet,FMPC-c+DenseNet"
+    )]
+    pub xy_methods: Vec<String>,
+    /// How the services talk: separate processes over iceoryx2 or zenoh, or threads of this
+    /// process (inproc; the bags are identical, see tests/processes.rs).
+    #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
+    pub transport: TransportArg,
     #[command(flatten)]
     pub flight: FlightArgs,
 }
 
 const PAPER_NOTES: &str = "The paper reports (Section 5.3): FMPC about 35 % better than PD on average; \
 PD and FMPC unable to track trajectory 3 (inputs beyond the vehicle's limits); FMPC+DNN and FMPC+DenseNet \
-59 % and 62 % better than PD and 37 % and 41 % better than FMPC on trajectories 1-2.";
+59 % and 62 % better than PD and 37 % and 41 % better than FMPC on trajectories 1-2; DenseNet 3-4 % better \
+than the DNN on trajectories 1-2 and about 11 % on trajectory 3.";
 
-/// Runs the grid.
-pub fn main(a: ExperimentArgs) -> Result<()> {
-    let total = a.methods.len() as u64 * a.trajectories.len() as u64 * a.trials;
-    let bar = ProgressBar::new(total).with_style(
+/// One flight of the grid.
+struct Cell<'a> {
+    method: Method,
+    models: Option<&'a PathBuf>,
+    trajectory: &'a str,
+    seed: u64,
+}
+
+impl ExperimentArgs {
+    /// Every flight: per trajectory, per method (shaped ones once per model set), per trial.
+    fn cells(&self) -> Vec<Cell<'_>> {
+        let mut cells = Vec::new();
+        for traj in &self.trajectories {
+            for &method in &self.methods {
+                let sets: Vec<Option<&PathBuf>> = match method.shaper() {
+                    ShaperKind::None => vec![None],
+                    _ => std::iter::once(None)
+                        .chain(self.extra_models.iter().map(Some))
+                        .collect(),
+                };
+                for models in sets {
+                    for seed in 1..=self.trials {
+                        cells.push(Cell {
+                            method,
+                            models,
+                            trajectory: traj,
+                            seed,
+                        });
+                    }
+                }
+            }
+        }
+        cells
+    }
+}
+
+/// Flies the grid; returns the bags in run order.
+pub fn fly_grid(a: &ExperimentArgs) -> Result<Vec<PathBuf>> {
+    let cells = a.cells();
+    let bar = ProgressBar::new(cells.len() as u64).with_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {msg}  [{elapsed_precise}]")
             .expect("static template"),
     );
     let mut bags = Vec::new();
-    for traj in &a.trajectories {
-        for &m in &a.methods {
-            for seed in 1..=a.trials {
-                let mut choice = a.flight.choice();
-                let (kind, constrained) = m.controller();
-                choice.controller = Some(kind);
-                choice.constrained = Some(constrained);
-                choice.shaper = m.shaper();
-                choice.trajectory = traj.clone();
-                choice.seed = seed;
-                let cfg = build(&choice)?;
-                bar.set_message(format!(
-                    "{} on {} seed {seed}",
-                    cfg.label, cfg.trajectory.name
-                ));
-                let name = default_bag(&cfg.trajectory.name, &cfg.label, seed);
-                let bag = a.bags.join(name.file_name().context("bag name")?);
-                run_inproc(&cfg, &bag, a.flight.service_options())
-                    .with_context(|| format!("{} on {}", cfg.label, cfg.trajectory.name))?;
-                bags.push(bag);
-                bar.inc(1);
-            }
+    for c in cells {
+        let mut choice = a.flight.choice();
+        let (kind, constrained) = c.method.controller();
+        choice.controller = Some(kind);
+        choice.constrained = Some(constrained);
+        choice.shaper = c.method.shaper();
+        choice.trajectory = c.trajectory.to_owned();
+        choice.seed = c.seed;
+        if let Some(dir) = c.models {
+            choice.models_dir = Some(dir.clone());
         }
+        let cfg = build(&choice)?;
+        bar.set_message(format!(
+            "{} on {} seed {}",
+            cfg.label, cfg.trajectory.name, c.seed
+        ));
+        let name = default_bag(&cfg.trajectory.name, &cfg.label, c.seed);
+        let bag = a.bags.join(name.file_name().context("bag name")?);
+        fly(&cfg, &bag, a.transport, &a.flight)
+            .with_context(|| format!("{} on {}", cfg.label, cfg.trajectory.name))?;
+        bags.push(bag);
+        bar.inc(1);
     }
     bar.finish_with_message("flights done");
+    Ok(bags)
+}
+
+/// Analyzes the bags and writes report.md, metrics.json and the plots into `out`.
+pub fn report(
+    bags: &[PathBuf],
+    out: &Path,
+    title: &str,
+    notes: &str,
+    opts: &ReportOptions,
+) -> Result<Vec<RunAnalysis>> {
     let runs = bags
         .iter()
         .map(|b| analyze_bag(b, &AnalyzeOptions::default()))
         .collect::<Result<Vec<_>, _>>()?;
-    let report = write_report(
-        &runs,
-        &a.out,
-        "flatflow experiment: PD vs FMPC",
-        PAPER_NOTES,
-    )?;
-    write_json(&runs, &a.out.join("metrics.json"))?;
+    let report = write_report_with(&runs, out, title, notes, opts)?;
+    write_json(&runs, &out.join("metrics.json"))?;
     println!("report: {}", report.display());
+    Ok(runs)
+}
+
+/// Runs the grid and writes its report.
+pub fn main(a: ExperimentArgs) -> Result<()> {
+    let bags = fly_grid(&a)?;
+    let opts = ReportOptions {
+        xy_methods: a.xy_methods.clone(),
+        ..Default::default()
+    };
+    report(&bags, &a.out, &a.title, PAPER_NOTES, &opts)?;
     Ok(())
 }

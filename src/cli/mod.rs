@@ -8,6 +8,7 @@ mod replay;
 mod resim;
 mod run;
 mod service;
+mod study;
 mod train;
 mod trajectory;
 
@@ -50,6 +51,8 @@ enum Command {
     Collect(collect::CollectArgs),
     /// Train the DNN or DenseNet reference shaper and export it to ONNX.
     Train(train::TrainArgs),
+    /// The experiment grid under several conditions (wind, perturbed vehicles) with a summary.
+    Study(study::StudyArgs),
 }
 
 /// Dispatches a parsed command line.
@@ -66,6 +69,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Config(a) => run::print_config(a),
         Command::Replay(a) => replay::main(a),
         Command::Resim(a) => resim::main(a),
+        Command::Study(a) => study::main(a),
     }
 }
 
@@ -97,6 +101,8 @@ mod tests {
             "flatflow analyze bags/a.mcap bags/b.mcap --sample-hz 7",
             "flatflow identify",
             "flatflow trajectory check 3",
+            "flatflow experiment --methods fmpc,fmpc-c-densenet --extra-models models/broad --transport inproc",
+            "flatflow study config/studies/robustness.toml --only calm,gains --trials 1",
         ];
         for line in ok {
             Cli::try_parse_from(line.split_whitespace()).unwrap_or_else(|e| panic!("{line}: {e}"));

@@ -14,7 +14,7 @@ use flatflow_service::ServiceOptions;
 use std::path::Path;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::Duration;
 
 /// Controller choice on the command line.
@@ -83,6 +83,9 @@ pub struct FlightArgs {
     /// Gust standard deviation, m/s.
     #[arg(long)]
     pub gusts: Option<f64>,
+    /// Directory holding dnn.onnx / densenet.onnx for the learned shapers [default: models/].
+    #[arg(long, value_name = "DIR")]
+    pub models: Option<PathBuf>,
     #[command(flatten)]
     pub timing: TimingArgs,
 }
@@ -96,6 +99,7 @@ impl FlightArgs {
             rate_hz: self.rate,
             wind: self.wind,
             gusts: self.gusts,
+            models_dir: self.models.clone(),
             ..Default::default()
         };
         if let Some(d) = &self.config_dir {
@@ -231,11 +235,7 @@ pub fn fly(
     if transport == TransportArg::Inproc {
         return Ok(run_inproc(cfg, bag, flight.service_options())?.wall_s);
     }
-    let interrupted = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, interrupted.clone())
-            .context("installing the signal handler")?;
-    }
+    let interrupted = interrupt_flag()?;
     let o = LaunchOptions {
         transport: transport.into(),
         service: flight.service_options(),
@@ -244,6 +244,19 @@ pub fn fly(
         exe: None,
     };
     Ok(run_processes(cfg, bag, &o, interrupted)?.wall_s)
+}
+
+/// One SIGTERM/SIGINT flag for the process, registered once however many flights it runs.
+fn interrupt_flag() -> Result<Arc<AtomicBool>> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    if let Some(f) = FLAG.get() {
+        return Ok(f.clone());
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, flag.clone()).context("installing the signal handler")?;
+    }
+    Ok(FLAG.get_or_init(|| flag).clone())
 }
 
 /// What is printed about a flight.

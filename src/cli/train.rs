@@ -73,6 +73,10 @@ struct ModelInfo {
     final_val_rmse: f32,
     val_rmse_m: f32,
     train_seconds: f64,
+    /// Largest reference-to-flown-state gap in the data set, m.
+    max_reference_gap_m: f64,
+    /// The shaper's fallback bound stored in the model (see [`offset_bound`]), m.
+    max_offset_m: f64,
     tract_vs_candle_max_abs: f32,
     weights_fnv1a: String,
     history: Vec<flatflow_learn::EpochStats>,
@@ -107,10 +111,18 @@ pub fn main(a: TrainArgs) -> Result<()> {
         "flatflow train --arch {name} --data {} --epochs {} --batch {} --lr {} --seed {} --val-fraction {}",
         a.data.display(), a.epochs, a.batch, a.lr, a.seed, a.val_fraction
     );
-    let meta = [("command", command.clone()), ("seed", a.seed.to_string())];
+    let gap = ds.max_reference_gap_m();
+    let max_offset = offset_bound(gap);
+    let meta = [
+        ("command", command.clone()),
+        ("seed", a.seed.to_string()),
+        ("max_offset_m", format!("{max_offset:.3}")),
+    ];
     onnx::write(&model_path, &onnx::export(&out.weights, &meta))?;
     let diff = check_export(&model_path, &out)?;
-    let info = info(&a, &out, &ds, command, train_seconds, diff);
+    let mut info = info(&a, &out, &ds, command, train_seconds, diff);
+    info.max_reference_gap_m = gap;
+    info.max_offset_m = max_offset;
     let json_path = a.out.join(format!("{name}.json"));
     let text = serde_json::to_string_pretty(&info)?;
     std::fs::write(&json_path, text + "\n")
@@ -123,6 +135,14 @@ pub fn main(a: TrainArgs) -> Result<()> {
         model_path.display(), json_path.display(), svg.display()
     );
     Ok(())
+}
+
+/// The shaper falls back to the raw reference when a prediction moves a point farther than
+/// this: 25 % beyond the largest gap the training data hold, and never under 1 m. A network
+/// trained on saturated flights has seen references metres ahead of the vehicle, so a fixed
+/// 1 m bound would discard exactly what it learned there.
+fn offset_bound(max_gap_m: f64) -> f64 {
+    (1.25 * max_gap_m).max(1.0)
 }
 
 /// Loads the exported model with tract and compares it with candle on the validation inputs.
@@ -171,6 +191,8 @@ fn info(
         final_val_rmse: last.map_or(f32::NAN, |l| l.val_rmse),
         val_rmse_m: out.val_rmse_m,
         train_seconds: secs,
+        max_reference_gap_m: f64::NAN,
+        max_offset_m: f64::NAN,
         tract_vs_candle_max_abs: diff,
         weights_fnv1a: format!("{:016x}", fnv1a(&out.weights)),
         history: out.history.clone(),

@@ -33,7 +33,10 @@ pub use analyze::{
 };
 pub use diag::{controller_summary, solve_time, status_name, ControllerSummary, SolveTime};
 pub use error::AnalysisError;
-pub use report::{write_json, write_report, MetricsFile, BARS_FILE, METRICS_FILE, REPORT_FILE};
+pub use report::{
+    write_json, write_report, write_report_with, MetricsFile, ReportOptions, BARS_FILE,
+    METRICS_FILE, REPORT_FILE,
+};
 pub use stats::{improvement_pct, median, percentile, Spread};
 pub use summary::{GroupSummary, Summary, BASELINES};
 pub use track::{distance, sample_times, ErrorStats, Track};

@@ -132,8 +132,8 @@ fn truncated_cell(r: &RunMetrics) -> String {
 fn runs_table(runs: &[&RunMetrics]) -> String {
     let mut md = String::from(
         "## Runs\n\n| Label | Trajectory | Seed | RMS sampled (m) | RMS all (m) | Max error (m) \
-         | Fallbacks | Truncated | Solve median / p99 (ms) |\n\
-         |---|---|---:|---:|---:|---:|---:|---|---:|\n",
+         | Controller fallbacks | Shaped / fallback windows | Truncated | Solve median / p99 (ms) |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---|---:|\n",
     );
     for r in runs {
         let solve = r.solve_time.map_or_else(
@@ -142,7 +142,7 @@ fn runs_table(runs: &[&RunMetrics]) -> String {
         );
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {} | {} | {solve} |",
+            "| {} | {} | {} | {:.4} | {:.4} | {:.4} | {} | {} / {} | {} | {solve} |",
             escape(&r.label),
             escape(&r.trajectory),
             r.seed,
@@ -150,6 +150,8 @@ fn runs_table(runs: &[&RunMetrics]) -> String {
             r.rms_all,
             r.max_error,
             r.fallbacks,
+            r.shaped_windows,
+            r.shaper_fallbacks,
             truncated_cell(r)
         );
     }

@@ -43,6 +43,15 @@ fn write_file(path: &Path, text: &str) -> Result<(), AnalysisError> {
     })
 }
 
+/// What a report draws besides its tables and the bar chart.
+#[derive(Debug, Clone, Default)]
+pub struct ReportOptions {
+    /// Leave out the x-y path plots (large SVGs; a study of many conditions skips them).
+    pub no_xy_plots: bool,
+    /// Methods (labels) the x-y plots show; empty, or none of them flown: every method.
+    pub xy_methods: Vec<String>,
+}
+
 /// Writes `out_dir/report.md` with its figures (`rms_bars.svg`, one `xy_*.svg` per
 /// trajectory) and `metrics.json` next to it; returns the report's path.
 pub fn write_report(
@@ -50,6 +59,17 @@ pub fn write_report(
     out_dir: &Path,
     title: &str,
     notes: &str,
+) -> Result<PathBuf, AnalysisError> {
+    write_report_with(runs, out_dir, title, notes, &ReportOptions::default())
+}
+
+/// [`write_report`] with options.
+pub fn write_report_with(
+    runs: &[RunAnalysis],
+    out_dir: &Path,
+    title: &str,
+    notes: &str,
+    opts: &ReportOptions,
 ) -> Result<PathBuf, AnalysisError> {
     if runs.is_empty() {
         return Err(AnalysisError::NoRuns);
@@ -63,9 +83,14 @@ pub fn write_report(
     let bars_title = "RMS tracking error (eq. 32), mean over trials";
     draw_rms_bars(&out_dir.join(BARS_FILE), bars_title, &summary, &metrics)?;
     let mut figures = vec![(bars_title.to_owned(), BARS_FILE.to_owned())];
-    for (i, trajectory) in summary.trajectories.iter().enumerate() {
+    let trajectories = if opts.no_xy_plots {
+        &[][..]
+    } else {
+        &summary.trajectories[..]
+    };
+    for (i, trajectory) in trajectories.iter().enumerate() {
         let file = format!("xy_{}_{}.svg", i + 1, slug(trajectory));
-        let plot = xy_plot(runs, &summary, trajectory);
+        let plot = xy_plot(runs, &summary, trajectory, &opts.xy_methods);
         draw_xy_paths(&out_dir.join(&file), &plot)?;
         figures.push((plot.title, file));
     }
@@ -92,9 +117,11 @@ fn slug(name: &str) -> String {
     }
 }
 
-/// The x-y plot of one trajectory: the desired path, then per method its first trial's
-/// flown path and shaped reference.
-fn xy_plot(runs: &[RunAnalysis], summary: &Summary, trajectory: &str) -> XyPlot {
+/// The x-y plot of one trajectory: the desired path, then per method (those of `only` when
+/// any of them flew) its first trial's flown path and shaped reference.
+fn xy_plot(runs: &[RunAnalysis], summary: &Summary, trajectory: &str, only: &[String]) -> XyPlot {
+    let shown = |m: &String| only.is_empty() || only.contains(m);
+    let only_flown = summary.methods.iter().any(shown);
     let on_traj = |r: &&RunAnalysis| r.metrics.trajectory == trajectory;
     let mut series = Vec::new();
     if let Some(first) = runs.iter().find(on_traj) {
@@ -106,6 +133,9 @@ fn xy_plot(runs: &[RunAnalysis], summary: &Summary, trajectory: &str) -> XyPlot 
         });
     }
     for (colour, method) in summary.methods.iter().enumerate() {
+        if only_flown && !shown(method) {
+            continue;
+        }
         let Some(run) = runs
             .iter()
             .filter(on_traj)

@@ -5,7 +5,7 @@ use crate::RunMetrics;
 use serde::Serialize;
 
 /// Labels the improvement percentages are measured against, when present (any case).
-pub const BASELINES: [&str; 2] = ["PD", "FMPC"];
+pub const BASELINES: [&str; 3] = ["PD", "FMPC", "FMPC+DNN"];
 
 /// The trials of one method on one trajectory.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -3,7 +3,10 @@
 mod common;
 
 use common::*;
-use flatflow_analysis::{analyze_bag, write_report, AnalysisError, AnalyzeOptions, RunAnalysis};
+use flatflow_analysis::{
+    analyze_bag, write_report, write_report_with, AnalysisError, AnalyzeOptions, ReportOptions,
+    RunAnalysis,
+};
 use std::path::Path;
 
 /// PD and FMPC on two trajectories, two seeds each: PD off by 0.2 / 0.4 m, FMPC by 0.1 /
@@ -68,7 +71,7 @@ fn the_report_has_the_tables_the_improvements_and_the_figures() {
         "{md}"
     );
     assert!(
-        md.contains("| PD | test-2 | 2 | 0.4000 | 0.4000 | 0.4000 | 0 | no |"),
+        md.contains("| PD | test-2 | 2 | 0.4000 | 0.4000 | 0.4000 | 0 | 0 / 0 | no |"),
         "{md}"
     );
     for file in ["rms_bars.svg", "xy_1_test-1.svg", "xy_2_test-2.svg"] {
@@ -90,4 +93,40 @@ fn a_report_needs_runs() {
     let dir = tempfile::tempdir().expect("tempdir");
     let err = write_report(&[], dir.path(), "t", "").expect_err("no runs");
     assert!(matches!(err, AnalysisError::NoRuns), "{err:?}");
+}
+
+#[test]
+fn options_leave_out_the_xy_plots_or_restrict_their_methods() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let runs = runs(dir.path());
+    let bare = dir.path().join("bare");
+    let opts = ReportOptions {
+        no_xy_plots: true,
+        ..Default::default()
+    };
+    let md =
+        std::fs::read_to_string(write_report_with(&runs, &bare, "t", "", &opts).unwrap()).unwrap();
+    assert!(
+        !bare.join("xy_1_test-1.svg").exists() && !md.contains("xy_1_"),
+        "{md}"
+    );
+    assert!(bare.join("rms_bars.svg").exists());
+
+    let some = dir.path().join("some");
+    let only_fmpc = ReportOptions {
+        xy_methods: vec!["FMPC".into(), "not flown".into()],
+        ..Default::default()
+    };
+    write_report_with(&runs, &some, "t", "", &only_fmpc).unwrap();
+    let svg = std::fs::read_to_string(some.join("xy_1_test-1.svg")).unwrap();
+    assert!(svg.contains("FMPC flown") && !svg.contains("PD flown"));
+    // None of the listed methods flew: every method is drawn rather than an empty plot.
+    let none = ReportOptions {
+        xy_methods: vec!["LQR".into()],
+        ..Default::default()
+    };
+    let other = dir.path().join("other");
+    write_report_with(&runs, &other, "t", "", &none).unwrap();
+    let svg = std::fs::read_to_string(other.join("xy_1_test-1.svg")).unwrap();
+    assert!(svg.contains("PD flown") && svg.contains("FMPC flown"));
 }

@@ -144,6 +144,10 @@ pub struct RunConfig {
     pub controller: ControllerConfig,
     /// Reference shaper.
     pub shaper: ShaperKind,
+    /// ONNX file of a learned shaper [default: models/<shaper>.onnx]. Recorded so that a bag
+    /// names the model it was flown with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shaper_model: Option<std::path::PathBuf>,
     /// The trajectory flown.
     pub trajectory: TrajectorySpec,
     /// How it is flown.

@@ -73,6 +73,20 @@ impl Dataset {
         Ok(ex)
     }
 
+    /// The largest distance between a reference point and the state it produced, m: the
+    /// label's `sigma_{t+1}` against the input's `z_{t+1}` (x, y). It bounds how far a network
+    /// trained on these tuples has seen a reference moved from the flown path.
+    pub fn max_reference_gap_m(&self) -> f64 {
+        self.samples
+            .iter()
+            .map(|s| {
+                let dx = f64::from(s.label[0] - s.input[6]);
+                let dy = f64::from(s.label[1] - s.input[9]);
+                dx.hypot(dy)
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// Number of tuples.
     pub fn len(&self) -> usize {
         self.samples.len()

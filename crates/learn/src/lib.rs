@@ -22,7 +22,8 @@ pub mod train;
 
 pub use dataset::{Dataset, Sample, StateSource};
 pub use features::{FlatXY, INPUT_DIM, N_AHEAD, OUTPUT_DIM};
-pub use net::{Arch, Weights};
+pub use net::{Arch, Layer, Weights};
+pub use norm::Norm;
 pub use train::{train, EpochStats, TrainConfig, TrainOutcome};
 
 use std::path::PathBuf;

@@ -177,10 +177,23 @@ pub fn export(w: &Weights, metadata: &[(&str, String)]) -> Vec<u8> {
 }
 
 /// An ONNX shaper network loaded with tract, shapes checked: `[batch, 12] -> [batch, 6]`.
+///
+/// Besides the plan for a symbolic batch, it keeps one plan per batch size it has run
+/// (built on first use, at most [`MAX_FIXED_BATCH`]): with every dimension known tract picks
+/// its matrix kernels once at optimization instead of resolving shapes on every call, which
+/// is most of the cost of a network this small (see BENCHMARKS.md).
 #[derive(Debug, Clone)]
 pub struct OnnxNet {
+    metadata: Vec<(String, String)>,
+    model: std::sync::Arc<InferenceModel>,
     plan: std::sync::Arc<TypedSimplePlan>,
+    fixed: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<usize, Plan>>>,
 }
+
+type Plan = std::sync::Arc<TypedSimplePlan>;
+
+/// Largest batch that gets a plan of its own; larger ones use the symbolic plan.
+pub const MAX_FIXED_BATCH: usize = 64;
 
 fn onnx_err(path: &Path) -> impl Fn(TractError) -> LearnError + '_ {
     move |e| LearnError::Onnx(format!("{}: {e:#}", path.display()))
@@ -192,7 +205,7 @@ impl OnnxNet {
     pub fn load(path: &Path) -> Result<Self, LearnError> {
         let err = onnx_err(path);
         let model = tract_onnx::onnx().model_for_path(path).map_err(&err)?;
-        let typed = model.into_typed().map_err(&err)?;
+        let typed = model.clone().into_typed().map_err(&err)?;
         check_io(&typed)
             .map_err(|reason| LearnError::Onnx(format!("{}: {reason}", path.display())))?;
         let plan = typed
@@ -200,7 +213,47 @@ impl OnnxNet {
             .map_err(&err)?
             .into_runnable()
             .map_err(&err)?;
-        Ok(Self { plan })
+        let bytes = std::fs::read(path).map_err(LearnError::io(path))?;
+        let proto = ModelProto::decode(bytes.as_slice())
+            .map_err(|e| LearnError::Onnx(format!("{}: {e}", path.display())))?;
+        let metadata = proto
+            .metadata_props
+            .into_iter()
+            .map(|p| (p.key, p.value))
+            .collect();
+        Ok(Self {
+            metadata,
+            model: std::sync::Arc::new(model),
+            plan,
+            fixed: Default::default(),
+        })
+    }
+
+    /// A metadata property of the model file (`arch`, `seed`, `max_offset_m`, ...).
+    pub fn metadata(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// The plan for a batch of `n`: a fixed-shape one for small batches (built once).
+    fn plan_for(&self, n: usize) -> Result<Plan, TractError> {
+        if n == 0 || n > MAX_FIXED_BATCH {
+            return Ok(self.plan.clone());
+        }
+        let mut cache = self.fixed.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(p) = cache.get(&n) {
+            return Ok(p.clone());
+        }
+        let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
+        let plan = (*self.model)
+            .clone()
+            .with_input_fact(0, fact)?
+            .into_optimized()?
+            .into_runnable()?;
+        cache.insert(n, plan.clone());
+        Ok(plan)
     }
 
     /// Runs the network on `inputs` (one batch).
@@ -211,7 +264,10 @@ impl OnnxNet {
         let err = |e: TractError| LearnError::Onnx(format!("inference: {e:#}"));
         let flat: Vec<f32> = inputs.iter().flatten().copied().collect();
         let x = Tensor::from_shape(&[inputs.len(), INPUT_DIM], &flat).map_err(err)?;
-        let out = self.plan.run(tvec!(x.into_tvalue())).map_err(err)?;
+        let out = self
+            .plan_for(inputs.len())
+            .and_then(|p| p.run(tvec!(x.into_tvalue())))
+            .map_err(err)?;
         let view: Vec<f32> = out[0]
             .to_plain_array_view::<f32>()
             .map_err(err)?

@@ -59,7 +59,10 @@ fn the_same_seed_reproduces_the_weights_bit_for_bit() {
     let a = train(&data, &cfg, &mut |_| {}).unwrap();
     let b = train(&data, &cfg, &mut |_| {}).unwrap();
     assert_eq!(a.weights, b.weights);
-    assert_eq!(a.history, b.history);
+    let losses = |h: &[flatflow_learn::EpochStats]| -> Vec<(f32, f32)> {
+        h.iter().map(|e| (e.train_rmse, e.val_rmse)).collect()
+    };
+    assert_eq!(losses(&a.history), losses(&b.history));
     let c = train(&data, &TrainConfig { seed: 2, ..cfg }, &mut |_| {}).unwrap();
     assert_ne!(a.weights, c.weights);
 }
@@ -78,7 +81,7 @@ fn close(a: &[f32], b: &[f32]) -> bool {
 fn onnx_through_tract_matches_candle_and_the_naive_forward_pass() {
     let dir = tempfile::tempdir().unwrap();
     for arch in [Arch::Dnn, Arch::Densenet] {
-        let out = train(&synthetic(300), &short(arch), &mut |_| {}).unwrap();
+        let out = train(&synthetic(1000), &short(arch), &mut |_| {}).unwrap();
         let path = dir.path().join(format!("{}.onnx", arch.name()));
         onnx::write(&path, &onnx::export(&out.weights, &[("seed", "1".into())])).unwrap();
         let net = OnnxNet::load(&path).unwrap();
@@ -92,8 +95,15 @@ fn onnx_through_tract_matches_candle_and_the_naive_forward_pass() {
                 "{arch:?}: naive vs candle"
             );
         }
-        // Batch size is symbolic: a single row runs through the same plan.
-        assert!(close(&net.predict(&inputs[..1]).unwrap()[0], &candle[0]));
+        // The validation batch (> MAX_FIXED_BATCH rows) ran on the symbolic plan; small
+        // batches get fixed-shape plans, which must agree with it, also when reused.
+        assert!(inputs.len() > onnx::MAX_FIXED_BATCH);
+        for n in [1, 22, 1, onnx::MAX_FIXED_BATCH] {
+            let fixed = net.predict(&inputs[..n]).unwrap();
+            for (f, c) in fixed.iter().zip(&candle) {
+                assert!(close(f, c), "{arch:?}, batch {n}: {f:?} vs {c:?}");
+            }
+        }
     }
 }
 

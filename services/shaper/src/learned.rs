@@ -17,7 +17,8 @@ use flatflow_msgs::{self as msg, RefPoint};
 use std::collections::VecDeque;
 use std::path::Path;
 
-/// Default bound on |shaped - raw| per point before the window falls back, m.
+/// Bound on |shaped - raw| per point before the window falls back, m, for a model without a
+/// `max_offset_m` metadata property (`flatflow train` stores one derived from its data).
 pub const MAX_OFFSET_M: f64 = 1.0;
 
 /// What maps input vectors to output vectors (the ONNX model; a closure in tests).
@@ -54,11 +55,25 @@ pub struct LearnedShaper<P: Predictor = OnnxNet> {
 impl LearnedShaper<OnnxNet> {
     /// Loads the ONNX model at `path` (shapes checked: `[batch, 12] -> [batch, 6]`).
     pub fn load(path: &Path) -> Result<Self, ShaperError> {
-        let net = OnnxNet::load(path).map_err(|e| ShaperError::Model {
+        let bad = |reason: String| ShaperError::Model {
             path: path.to_owned(),
-            reason: e.to_string(),
-        })?;
-        Ok(Self::new(net))
+            reason,
+        };
+        let net = OnnxNet::load(path).map_err(|e| bad(e.to_string()))?;
+        let bound = match net.metadata("max_offset_m") {
+            None => MAX_OFFSET_M,
+            Some(v) => v
+                .parse::<f64>()
+                .ok()
+                .filter(|b| b.is_finite() && *b > 0.0)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "metadata max_offset_m = {v:?} is not a positive number"
+                    ))
+                })?,
+        };
+        tracing::info!(model = %path.display(), max_offset_m = bound, "learned shaper loaded");
+        Ok(Self::new(net).with_max_offset(bound))
     }
 }
 

@@ -74,12 +74,13 @@ pub fn model_path(kind: ShaperKind) -> Option<PathBuf> {
     )
 }
 
-/// The shaper for `kind`, loading `models/<kind>.onnx` (see [`model_path`]) for the
-/// learned ones.
-pub fn build(kind: ShaperKind) -> Result<Box<dyn Shaper>, ShaperError> {
-    match model_path(kind) {
-        None => Ok(Box::new(PassThrough)),
-        Some(path) => Ok(Box::new(LearnedShaper::load(&path)?)),
+/// The shaper for `kind`: for the learned ones, `model` when given, else
+/// `models/<kind>.onnx` (see [`model_path`]).
+pub fn build(kind: ShaperKind, model: Option<&Path>) -> Result<Box<dyn Shaper>, ShaperError> {
+    match (model_path(kind), model) {
+        (None, _) => Ok(Box::new(PassThrough)),
+        (Some(_), Some(path)) => Ok(Box::new(LearnedShaper::load(path)?)),
+        (Some(path), None) => Ok(Box::new(LearnedShaper::load(&path)?)),
     }
 }
 

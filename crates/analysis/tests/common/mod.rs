@@ -37,6 +37,7 @@ pub fn config(label: &str, seed: u64, trajectory: &str) -> RunConfig {
             pd: Default::default(),
         },
         shaper: ShaperKind::None,
+        shaper_model: None,
         trajectory: TrajectorySpec::load(&traj_path).expect("trajectory"),
         trajectory_options: TrajectoryOptions::default(),
     };

@@ -1,0 +1,193 @@
+//! `flatflow study FILE`: the experiment grid repeated under several conditions (wind, other
+//! vehicles), one report per condition and a summary table (issue 4, part 6).
+
+use super::experiment::{fly_grid, report, ExperimentArgs, Method};
+use super::run::FlightArgs;
+use super::service::TransportArg;
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use flatflow::setup::default_config_dir;
+use flatflow_analysis::{improvement_pct, ReportOptions, RunMetrics, Summary};
+use serde::Deserialize;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// `flatflow study` options.
+#[derive(Debug, Clone, Args)]
+pub struct StudyArgs {
+    /// Study file (TOML: methods, trajectories, trials, conditions).
+    #[arg(default_value = "config/studies/robustness.toml")]
+    pub file: PathBuf,
+    /// Where the bags go (one directory per condition).
+    #[arg(long, default_value = "bags/study")]
+    pub bags: PathBuf,
+    /// Where the reports go (one directory per condition, summary.md on top).
+    #[arg(long, default_value = "docs/results/robustness")]
+    pub out: PathBuf,
+    /// Only these conditions (names), comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    pub only: Vec<String>,
+    /// Trials per cell [default: the file's].
+    #[arg(long)]
+    pub trials: Option<u64>,
+    /// Also draw the x-y path plots of every condition (large SVGs; off by default).
+    #[arg(long)]
+    pub xy_plots: bool,
+    /// Transport (the bags are identical on all three; inproc is the fastest).
+    #[arg(long, value_enum, default_value_t = TransportArg::Inproc)]
+    pub transport: TransportArg,
+    #[command(flatten)]
+    pub flight: FlightArgs,
+}
+
+/// The study file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StudyFile {
+    description: String,
+    methods: Vec<String>,
+    #[serde(default)]
+    extra_models: Vec<PathBuf>,
+    trajectories: Vec<String>,
+    trials: u64,
+    conditions: Vec<Condition>,
+}
+
+/// One condition: what differs from the nominal run.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Condition {
+    name: String,
+    note: String,
+    wind_mps: Option<[f64; 3]>,
+    gust_std_mps: Option<f64>,
+    /// Vehicle file, relative to the config directory.
+    vehicle: Option<PathBuf>,
+}
+
+fn load(path: &Path) -> Result<StudyFile> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let f: StudyFile =
+        toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    if f.conditions.is_empty() || f.methods.is_empty() || f.trajectories.is_empty() {
+        bail!(
+            "{}: needs at least one condition, method and trajectory",
+            path.display()
+        );
+    }
+    Ok(f)
+}
+
+fn methods(names: &[String]) -> Result<Vec<Method>> {
+    names
+        .iter()
+        .map(|n| Method::from_str(n, true).map_err(|e| anyhow::anyhow!("method {n:?}: {e}")))
+        .collect()
+}
+
+/// Runs every condition, then writes the summary.
+pub fn main(a: StudyArgs) -> Result<()> {
+    let file = load(&a.file)?;
+    let methods = methods(&file.methods)?;
+    let config_dir = a
+        .flight
+        .config_dir
+        .clone()
+        .unwrap_or_else(default_config_dir);
+    let mut done = Vec::new();
+    for c in &file.conditions {
+        if !a.only.is_empty() && !a.only.contains(&c.name) {
+            continue;
+        }
+        println!("condition {}: {}", c.name, c.note);
+        let mut flight: FlightArgs = a.flight.clone();
+        flight.wind = c.wind_mps.or(flight.wind);
+        flight.gusts = c.gust_std_mps.or(flight.gusts);
+        if let Some(v) = &c.vehicle {
+            flight.vehicle = Some(config_dir.join(v));
+        }
+        let grid = ExperimentArgs {
+            methods: methods.clone(),
+            trajectories: file.trajectories.clone(),
+            trials: a.trials.unwrap_or(file.trials),
+            extra_models: file.extra_models.clone(),
+            bags: a.bags.join(&c.name),
+            out: a.out.join(&c.name),
+            title: format!("{}: {}", c.name, file.description),
+            xy_methods: Vec::new(),
+            transport: a.transport,
+            flight,
+        };
+        let bags = fly_grid(&grid)?;
+        let opts = ReportOptions {
+            no_xy_plots: !a.xy_plots,
+            xy_methods: Vec::new(),
+        };
+        let runs = report(&bags, &grid.out, &grid.title, &c.note, &opts)?;
+        done.push((c, runs.into_iter().map(|r| r.metrics).collect::<Vec<_>>()));
+    }
+    let path = a.out.join("summary.md");
+    std::fs::write(&path, summary(&a, &file, &done))
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("summary: {}", path.display());
+    Ok(())
+}
+
+/// The controller a shaped method's label builds on ("FMPC-c+DNN (broad)" -> "FMPC-c"), or
+/// None for an unshaped one.
+fn unshaped(label: &str) -> Option<&str> {
+    label.split_once('+').map(|(base, _)| base)
+}
+
+/// Per trajectory, a table: conditions down, methods across, mean RMS and the change vs FMPC.
+fn summary(a: &StudyArgs, file: &StudyFile, done: &[(&Condition, Vec<RunMetrics>)]) -> String {
+    let mut md = format!("# {}\n\n", file.description);
+    let _ = writeln!(
+        md,
+        "Written by `flatflow study {}` ({:?} transport). Cells: mean sampled RMS (eq. 32, m) \
+         over the trials, and in brackets the improvement of a shaped method over the same controller without \
+         shaper in the same condition ((rms_base - rms) / rms_base x 100; positive is better). Each condition's full report \
+         (all runs, spreads, plots) is in its directory.\n",
+        a.file.display(),
+        a.transport
+    );
+    md += "| Condition | What differs |\n|---|---|\n";
+    for (c, _) in done {
+        let _ = writeln!(md, "| [{0}]({0}/report.md) | {1} |", c.name, c.note);
+    }
+    let summaries: Vec<(&Condition, Summary)> = done
+        .iter()
+        .map(|(c, runs)| (*c, Summary::of(&runs.iter().collect::<Vec<_>>())))
+        .collect();
+    let Some((_, first)) = summaries.first() else {
+        return md;
+    };
+    for traj in &first.trajectories {
+        let _ = write!(md, "\n## {traj}\n\n| Condition |");
+        for m in &first.methods {
+            let _ = write!(md, " {m} |");
+        }
+        md += "\n|---|";
+        md += &"---:|".repeat(first.methods.len());
+        md += "\n";
+        for (c, s) in &summaries {
+            let _ = write!(md, "| {} |", c.name);
+            for m in &first.methods {
+                let base = unshaped(m).and_then(|b| s.group(b, traj));
+                let cell = match s.group(m, traj) {
+                    None => "-".to_string(),
+                    Some(g) => {
+                        match base.and_then(|b| improvement_pct(b.rms_7hz.mean, g.rms_7hz.mean)) {
+                            Some(p) => format!("{:.3} ({p:+.0} %)", g.rms_7hz.mean),
+                            None => format!("{:.3}", g.rms_7hz.mean),
+                        }
+                    }
+                };
+                let _ = write!(md, " {cell} |");
+            }
+            md += "\n";
+        }
+    }
+    md
+}
