@@ -178,19 +178,22 @@ pub fn export(w: &Weights, metadata: &[(&str, String)]) -> Vec<u8> {
 
 /// An ONNX shaper network loaded with tract, shapes checked: `[batch, 12] -> [batch, 6]`.
 ///
-/// Besides the plan for a symbolic batch, it keeps one plan per batch size it has run
-/// (built on first use, at most [`MAX_FIXED_BATCH`]): with every dimension known tract picks
-/// its matrix kernels once at optimization instead of resolving shapes on every call, which
-/// is most of the cost of a network this small (see BENCHMARKS.md).
+/// Besides the plan for a symbolic batch, it keeps one plan and run state per batch size it
+/// has run (built on first use, at most [`MAX_FIXED_BATCH`]): with every dimension known
+/// tract picks its matrix kernels once at optimization instead of resolving shapes on every
+/// call, and a reused state saves building one per call; for a network this small that is
+/// most of the cost (see BENCHMARKS.md).
 #[derive(Debug, Clone)]
 pub struct OnnxNet {
     metadata: Vec<(String, String)>,
     model: std::sync::Arc<InferenceModel>,
     plan: std::sync::Arc<TypedSimplePlan>,
-    fixed: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<usize, Plan>>>,
+    fixed: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<usize, State>>>,
 }
 
-type Plan = std::sync::Arc<TypedSimplePlan>;
+/// A runnable plan with its state, reused call after call (tract's `plan.run` would build a
+/// fresh state every time).
+type State = tract_onnx::tract_core::plan::SimpleState<TypedFact, Box<dyn TypedOp>>;
 
 /// Largest batch that gets a plan of its own; larger ones use the symbolic plan.
 pub const MAX_FIXED_BATCH: usize = 64;
@@ -237,23 +240,26 @@ impl OnnxNet {
             .map(|(_, v)| v.as_str())
     }
 
-    /// The plan for a batch of `n`: a fixed-shape one for small batches (built once).
-    fn plan_for(&self, n: usize) -> Result<Plan, TractError> {
+    /// Runs one batch of `n` rows: on the reused fixed-shape state for small batches (built
+    /// on first use), on the symbolic plan for larger ones.
+    fn run(&self, n: usize, x: Tensor) -> Result<TVec<TValue>, TractError> {
         if n == 0 || n > MAX_FIXED_BATCH {
-            return Ok(self.plan.clone());
+            return self.plan.run(tvec!(x.into_tvalue()));
         }
         let mut cache = self.fixed.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(p) = cache.get(&n) {
-            return Ok(p.clone());
-        }
-        let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
-        let plan = (*self.model)
-            .clone()
-            .with_input_fact(0, fact)?
-            .into_optimized()?
-            .into_runnable()?;
-        cache.insert(n, plan.clone());
-        Ok(plan)
+        let state = match cache.entry(n) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(v) => {
+                let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
+                let plan = (*self.model)
+                    .clone()
+                    .with_input_fact(0, fact)?
+                    .into_optimized()?
+                    .into_runnable()?;
+                v.insert(plan.spawn()?)
+            }
+        };
+        state.run(tvec!(x.into_tvalue()))
     }
 
     /// Runs the network on `inputs` (one batch).
@@ -264,10 +270,7 @@ impl OnnxNet {
         let err = |e: TractError| LearnError::Onnx(format!("inference: {e:#}"));
         let flat: Vec<f32> = inputs.iter().flatten().copied().collect();
         let x = Tensor::from_shape(&[inputs.len(), INPUT_DIM], &flat).map_err(err)?;
-        let out = self
-            .plan_for(inputs.len())
-            .and_then(|p| p.run(tvec!(x.into_tvalue())))
-            .map_err(err)?;
+        let out = self.run(inputs.len(), x).map_err(err)?;
         let view: Vec<f32> = out[0]
             .to_plain_array_view::<f32>()
             .map_err(err)?
