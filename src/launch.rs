@@ -81,12 +81,19 @@ pub fn run_processes(
     let started = Instant::now();
     let mut children: Vec<Running> = Vec::new();
     let result = (|| {
-        for kind in ServiceKind::ALL {
-            let args = child_args(kind, &config, bag, o, &namespace, port);
-            let running = spawn(&exe, kind, &args, dir.path())?;
-            children.push(running);
-            let last = children.last_mut().ok_or_else(|| anyhow!("no child"))?;
-            wait_ready(last, o.ready_timeout, &interrupted)?;
+        // The logger first (it listens for zenoh and must record from the first message),
+        // then the others all at once: they start in parallel and the plant waits for their
+        // hellos before the first tick anyway.
+        let (first, rest) = ServiceKind::ALL.split_at(1);
+        for group in [first, rest] {
+            let start = children.len();
+            for &kind in group {
+                let args = child_args(kind, &config, bag, o, &namespace, port);
+                children.push(spawn(&exe, kind, &args, dir.path())?);
+            }
+            for child in &mut children[start..] {
+                wait_ready(child, o.ready_timeout, &interrupted)?;
+            }
         }
         supervise(&mut children, &interrupted, o.service.timeout)
     })();
@@ -158,6 +165,11 @@ fn child_args(
     }
     if kind == ServiceKind::Logger {
         a.extend(["--bag".into(), bag.display().to_string()]);
+    }
+    if kind == ServiceKind::Plant && o.transport == Transport::Iceoryx2 {
+        // iceoryx2 connects a subscriber on the publisher's next send, and every hello the
+        // plant waited for was sent after its service's ports existed: nothing to wait for.
+        a.extend(["--startup-grace-ms".into(), "0".into()]);
     }
     a
 }

@@ -73,12 +73,7 @@ pub(crate) trait ReceivePort: Send {
 
 /// Checks that every float of `msg` is finite (the check `decode` does on the other backends).
 pub(crate) fn check_finite<M: Message>(msg: &M) -> Result<(), MsgError> {
-    match msg
-        .floats()
-        .into_iter()
-        .enumerate()
-        .find(|(_, v)| !v.is_finite())
-    {
+    match msg.first_non_finite() {
         Some((index, value)) => Err(MsgError::NonFinite {
             type_name: M::TYPE_NAME,
             index,

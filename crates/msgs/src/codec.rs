@@ -89,12 +89,7 @@ pub fn decode_any<T: DeserializeOwned>(
 /// Decodes and validates a message: right encapsulation, right length, every float finite.
 pub fn decode<M: Message>(bytes: &[u8]) -> Result<M, MsgError> {
     let msg: M = decode_any(bytes, M::TYPE_NAME)?;
-    if let Some((index, &value)) = msg
-        .floats()
-        .iter()
-        .enumerate()
-        .find(|(_, v)| !v.is_finite())
-    {
+    if let Some((index, value)) = msg.first_non_finite() {
         return Err(MsgError::NonFinite {
             type_name: M::TYPE_NAME,
             index,

@@ -20,9 +20,19 @@ macro_rules! schema {
     };
 }
 
-/// Implements [`Message`] for a struct with a `header` field; `$floats` lists its floats.
+/// Implements [`Message`] for a struct with a `header` field; `$floats` lists its floats,
+/// and the optional `all_finite` expression checks them without building that list (for the
+/// large messages, whose check runs on every receive).
 macro_rules! message {
     ($ty:ident, $schema:expr, |$m:ident| $floats:expr) => {
+        message!(
+            $ty,
+            $schema,
+            |$m| $floats,
+            all_finite = |m| m.floats().iter().all(|v| v.is_finite())
+        );
+    };
+    ($ty:ident, $schema:expr, |$m:ident| $floats:expr, all_finite = |$c:ident| $check:expr) => {
         impl $crate::Message for $ty {
             const TYPE_NAME: &'static str = concat!("flatflow_msgs/msg/", stringify!($ty));
             const SCHEMA: &'static str = $schema;
@@ -35,6 +45,10 @@ macro_rules! message {
             fn floats(&self) -> Vec<f64> {
                 let $m = self;
                 $floats
+            }
+            fn all_finite(&self) -> bool {
+                let $c = self;
+                $check
             }
         }
     };
@@ -67,6 +81,19 @@ pub trait Message:
     fn header_mut(&mut self) -> &mut SeqStamp;
     /// Every float in the message, for the finiteness check done on every decode.
     fn floats(&self) -> Vec<f64>;
+    /// True when every float of [`Message::floats`] is finite (without allocating for the
+    /// large messages).
+    fn all_finite(&self) -> bool;
+    /// The index (in [`Message::floats`]) and value of the first non-finite float, if any.
+    fn first_non_finite(&self) -> Option<(usize, f64)> {
+        if self.all_finite() {
+            return None;
+        }
+        self.floats()
+            .into_iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+    }
 }
 
 /// A named topic carrying messages of one type.

@@ -129,6 +129,17 @@ pub struct RefPoint {
 }
 
 impl RefPoint {
+    /// Every field finite; a straight loop the compiler vectorizes (no iterator chain).
+    fn all_finite(&self) -> bool {
+        let mut ok = self.yaw_rad.is_finite() & self.yaw_rate_radps.is_finite();
+        for a in [&self.pos_m, &self.vel_mps, &self.acc_mps2, &self.jerk_mps3] {
+            for v in a {
+                ok &= v.is_finite();
+            }
+        }
+        ok
+    }
+
     fn floats(&self) -> impl Iterator<Item = f64> + '_ {
         self.pos_m
             .iter()
@@ -169,7 +180,8 @@ message!(
         let mut v = vec![m.dt_s];
         v.extend(m.points.iter().flat_map(RefPoint::floats));
         v
-    }
+    },
+    all_finite = |m| m.dt_s.is_finite() && m.points.iter().all(RefPoint::all_finite)
 );
 
 impl Default for ReferenceWindow {

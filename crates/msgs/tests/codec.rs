@@ -325,3 +325,43 @@ fn decode_any_skips_the_finiteness_check() {
     let back: Command = decode_any(&encode(&msg), Command::TYPE_NAME).expect("decodes");
     assert_eq!(back, msg);
 }
+
+/// The window's fast check agrees with the full float list wherever the bad value sits.
+#[test]
+fn the_window_fast_check_finds_a_bad_value_in_every_field() {
+    let clean = sample_window();
+    assert!(clean.all_finite() && clean.first_non_finite().is_none());
+    let n = clean.floats().len();
+    assert_eq!(n, 1 + 14 * MAX_REF_POINTS);
+    // Every field of the first and a middle point, plus dt_s: poke, compare, restore.
+    for target in (0..=28).chain([1 + 14 * 60 + 9]) {
+        let mut w = clean;
+        set_float(&mut w, target, f64::NAN);
+        assert!(
+            w.floats()[target].is_nan(),
+            "set_float follows the floats() order"
+        );
+        assert!(!w.all_finite(), "field {target}");
+        let (index, value) = w.first_non_finite().expect("found");
+        assert_eq!(index, target);
+        assert!(value.is_nan());
+    }
+}
+
+/// Sets the float at `index` of [`Message::floats`]' order (dt_s, then 14 per point).
+fn set_float(w: &mut ReferenceWindow, index: usize, v: f64) {
+    if index == 0 {
+        w.dt_s = v;
+        return;
+    }
+    let (p, f) = ((index - 1) / 14, (index - 1) % 14);
+    let pt = &mut w.points[p];
+    match f {
+        0..=2 => pt.pos_m[f] = v,
+        3..=5 => pt.vel_mps[f - 3] = v,
+        6..=8 => pt.acc_mps2[f - 6] = v,
+        9..=11 => pt.jerk_mps3[f - 9] = v,
+        12 => pt.yaw_rad = v,
+        _ => pt.yaw_rate_radps = v,
+    }
+}

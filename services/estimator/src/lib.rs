@@ -88,7 +88,7 @@ impl<B: Bus> EstimatorService<B> {
 
     fn process(&mut self, m: &msg::Measurement) -> Result<(), ServiceError> {
         let stamp = m.header.stamp_ns;
-        if m.floats().iter().any(|v| !v.is_finite()) {
+        if !m.all_finite() {
             self.stats.non_finite += 1;
             tracing::warn!(
                 seq = m.header.seq,

@@ -2,11 +2,16 @@
 
 use flatflow_msgs::viz::{self, Path};
 
-/// A path decimated to one sample per `sample_period_ns` and published (whole, from the
-/// first sample) at most once per `publish_period_ns`, both on the simulated clock.
-///
-/// Each publication repeats every earlier point, so a run of T seconds writes about
-/// T^2 * rate / 2 poses in all (10 Hz, 60 s: 18 000 poses, about 1.4 MB).
+/// How much of the path a periodic publication carries: the last 30 simulated seconds.
+/// Republishing the whole path every time made the recording quadratic in the flight's
+/// length (a 314 s flight wrote 1.5 million poses, more than all other messages together);
+/// the trail keeps the cost per publication bounded, and the last publication still
+/// carries the whole path.
+pub(crate) const TRAIL_NS: u64 = 30_000_000_000;
+
+/// A path decimated to one sample per `sample_period_ns` and published at most once per
+/// `publish_period_ns` (its last [`TRAIL_NS`]), both on the simulated clock, then whole at
+/// the end.
 #[derive(Debug)]
 pub(crate) struct PathBuilder {
     sample_period_ns: u64,
@@ -43,20 +48,22 @@ impl PathBuilder {
             return None;
         }
         self.next_publish_ns = next_multiple(stamp_ns, self.publish_period_ns);
-        self.publish(stamp_ns)
+        let from = stamp_ns.saturating_sub(TRAIL_NS);
+        self.publish(stamp_ns, self.points.partition_point(|&(t, _)| t < from))
     }
 
     /// The whole path stamped at its last sample, if it has samples not yet published.
     pub(crate) fn finish(&mut self) -> Option<Path> {
         let &(last_ns, _) = self.points.last()?;
-        self.publish(last_ns)
+        self.publish(last_ns, 0)
     }
 
-    fn publish(&mut self, stamp_ns: u64) -> Option<Path> {
+    /// The points from index `first` on, stamped `stamp_ns`, if any sample is new.
+    fn publish(&mut self, stamp_ns: u64, first: usize) -> Option<Path> {
         if !std::mem::take(&mut self.unpublished) {
             return None;
         }
-        Some(viz::path(viz::WORLD_FRAME, stamp_ns, &self.points))
+        Some(viz::path(viz::WORLD_FRAME, stamp_ns, &self.points[first..]))
     }
 }
 
@@ -97,6 +104,26 @@ mod tests {
         }
         let stamps: Vec<u64> = path.points.iter().map(|&(t, _)| t / MS).collect();
         assert_eq!(stamps, [0, 100, 250, 399, 400]);
+    }
+
+    #[test]
+    fn periodic_publications_carry_the_trail_and_the_last_one_everything() {
+        let mut path = PathBuilder::new(100 * MS, 1000 * MS);
+        let mut sizes = Vec::new();
+        for k in 0..=450 {
+            if let Some(p) = path.push(k * 100 * MS, [0.0; 3]) {
+                sizes.push(p.poses.len());
+            }
+        }
+        // 10 samples per second: the trail holds 30 s of them plus the current one.
+        assert_eq!(sizes[10], 101);
+        assert_eq!(*sizes.last().unwrap(), 301);
+        assert!(sizes.iter().all(|&n| n <= 301));
+        assert!(
+            path.push(45_100 * MS, [0.0; 3]).is_none(),
+            "a sample due, no publication"
+        );
+        assert_eq!(path.finish().unwrap().poses.len(), 452);
     }
 
     #[test]
