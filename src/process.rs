@@ -9,7 +9,7 @@
 use crate::pipeline::bag_metadata;
 use anyhow::{anyhow, bail, Context, Result};
 use flatflow_bus::{Bus, Publisher, Subscriber};
-use flatflow_bus_iceoryx2::IceoryxBus;
+use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions};
 use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
 use flatflow_controller::ControllerService;
 use flatflow_core::config::RunConfig;
@@ -124,7 +124,22 @@ pub fn run_service(
     stop: &AtomicBool,
 ) -> Result<()> {
     match o.transport {
-        Transport::Iceoryx2 => serve(&IceoryxBus::new(&o.zenoh.namespace)?, kind, cfg, o, stop),
+        Transport::Iceoryx2 => {
+            let bus = IceoryxBus::with_options(IceoryxOptions {
+                namespace: o.zenoh.namespace.clone(),
+                // Real time: a stalled consumer must not stall the wall-clock plant.
+                drop_when_full: o.service.realtime.is_some(),
+                ..Default::default()
+            })?;
+            let served = serve(&bus, kind, cfg, o, stop);
+            if bus.dropped() > 0 {
+                tracing::warn!(
+                    dropped = bus.dropped(),
+                    "iceoryx2: messages dropped for full subscriber queues"
+                );
+            }
+            served
+        }
         Transport::Zenoh => serve(&ZenohBus::open(&o.zenoh)?, kind, cfg, o, stop),
         Transport::Inproc => bail!("the inproc transport joins threads of one process; a service process needs iceoryx2 or zenoh"),
     }

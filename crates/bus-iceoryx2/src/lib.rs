@@ -31,6 +31,10 @@
 //!   Before that, iceoryx2 does not block on it: the first 128 samples wait in the queue
 //!   and later ones are dropped for that subscriber. Lock-step never sends 128 messages to
 //!   a subscriber that is not reading, so this does not happen in a run.
+//! - Real-time mode ([`IceoryxOptions::drop_when_full`]): a full queue drops the new message
+//!   for that subscriber only, immediately and without an error, counted per publisher
+//!   ([`IceoryxBus::dropped`]): a crashed or stalled consumer must not stall the wall-clock
+//!   plant, and a late message is worth nothing there.
 //! - Limits per topic: [`MAX_PUBLISHERS`] publishers, [`MAX_SUBSCRIBERS`] subscribers.
 //!
 //! # Waiting
@@ -111,6 +115,9 @@ pub struct IceoryxOptions {
     /// How long a publisher waits for a subscriber with a full queue before giving up on
     /// it; default 5 s.
     pub block_timeout: Duration,
+    /// Real-time mode: a full queue drops the new message for that subscriber at once,
+    /// without blocking and without an error (default false: lock-step never loses one).
+    pub drop_when_full: bool,
 }
 
 impl Default for IceoryxOptions {
@@ -118,6 +125,7 @@ impl Default for IceoryxOptions {
         Self {
             namespace: "default".into(),
             block_timeout: Duration::from_secs(5),
+            drop_when_full: false,
         }
     }
 }
@@ -132,6 +140,7 @@ struct Inner {
     node: Mutex<Node<Ipc>>,
     options: IceoryxOptions,
     root: String,
+    dropped: Arc<std::sync::atomic::AtomicU64>,
 }
 
 pub(crate) fn backend(what: String) -> BusError {
@@ -168,10 +177,23 @@ impl IceoryxBus {
                 node: Mutex::new(node),
                 options,
                 root,
+                dropped: Default::default(),
             }),
         };
         bus.cleanup_dead_nodes();
         Ok(bus)
+    }
+
+    /// Messages dropped for full subscriber queues by this bus's publishers (only with
+    /// [`IceoryxOptions::drop_when_full`]).
+    pub fn dropped(&self) -> u64 {
+        self.inner
+            .dropped
+            .load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    pub(crate) fn drop_counter(&self) -> Arc<std::sync::atomic::AtomicU64> {
+        self.inner.dropped.clone()
     }
 
     /// The options the bus was made with.

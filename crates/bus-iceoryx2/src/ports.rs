@@ -51,8 +51,13 @@ impl ForType for MakeSend<'_> {
     type Out = Box<dyn SendPort>;
     fn build<T: ShmMessage>(self) -> Result<Self::Out, BusError> {
         let timeout = self.bus.options().block_timeout;
+        let drop_now = self.bus.options().drop_when_full;
+        let dropped = self.bus.drop_counter();
         let give_up = move |info: &BackpressureInfo| {
-            if info.elapsed_time < timeout {
+            if drop_now {
+                dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                BackpressureAction::DiscardData
+            } else if info.elapsed_time < timeout {
                 BackpressureAction::Retry
             } else {
                 BackpressureAction::DiscardDataAndFail

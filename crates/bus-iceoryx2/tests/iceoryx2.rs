@@ -115,6 +115,7 @@ fn full_queue_blocks_then_fails_after_the_block_timeout() {
     let options = IceoryxOptions {
         namespace: namespace(),
         block_timeout: Duration::from_millis(50),
+        ..Default::default()
     };
     let bus = IceoryxBus::with_options(options).unwrap();
     let mut publ = bus.publisher(topics::COMMAND).unwrap();
@@ -136,5 +137,32 @@ fn full_queue_blocks_then_fails_after_the_block_timeout() {
         (next.tick, next.header.seq),
         (depth + 1, depth + 1),
         "the gap shows in seq"
+    );
+}
+
+/// Real-time mode: a subscriber that stopped reading costs its publisher nothing: past its
+/// queue the messages for it are dropped at once and counted, publish keeps succeeding, and
+/// the other subscribers get everything.
+#[test]
+fn drop_when_full_never_blocks_and_counts_the_drops() {
+    let options = IceoryxOptions {
+        namespace: namespace(),
+        block_timeout: Duration::from_secs(30),
+        drop_when_full: true,
+    };
+    let bus = IceoryxBus::with_options(options).unwrap();
+    let mut publ = bus.publisher(topics::COMMAND).unwrap();
+    let _stalled = bus.subscriber(topics::COMMAND).unwrap();
+    let mut live = bus.subscriber(topics::COMMAND).unwrap();
+    let depth = QUEUE_DEPTH as u64;
+    for t in 0..depth + 50 {
+        // Blocking on the stalled queue would end in an error after the 30 s timeout.
+        publ.publish(command(t, 0.0)).expect("publish never fails");
+        assert_eq!(live.recv_timeout(WAIT).unwrap().map(|c| c.tick), Some(t));
+    }
+    assert_eq!(
+        bus.dropped(),
+        50,
+        "one drop per message past the stalled queue"
     );
 }
