@@ -6,7 +6,7 @@
 //! `cargo bench -p flatflow-bus-iceoryx2 -- --quick`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use flatflow_bus::{Bus, Publisher, Subscriber};
+use flatflow_bus::{latency, Bus, Publisher, Subscriber};
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_msgs::{Command, Message, ReferenceWindow, Topic};
 use iceoryx2::port::listener::Listener;
@@ -21,6 +21,8 @@ use std::time::{Duration, Instant};
 
 type Ipc = ipc_threadsafe::Service;
 const WAIT: Duration = Duration::from_secs(5);
+/// Round trips timed one by one for the p50 / p99 line printed before criterion's run.
+const SAMPLES: usize = 5000;
 const POLL: Duration = Duration::from_millis(50);
 
 /// The thread answering pings; stops when dropped.
@@ -68,6 +70,11 @@ fn bench_bus<M: Message + Default>(c: &mut Criterion, label: &str) {
     });
     let (mut out, mut back) = (bus.publisher(ping).unwrap(), bus.subscriber(pong).unwrap());
     let msg = M::default();
+    let p = latency::measure(SAMPLES, || {
+        out.publish(msg).unwrap();
+        back.recv_timeout(WAIT).unwrap().expect("pong");
+    });
+    latency::print(&format!("iceoryx2/bus/{label}"), &p);
     c.bench_function(&format!("iceoryx2/bus/{label}"), |b| {
         b.iter_custom(|iters| {
             let start = Instant::now();
@@ -150,6 +157,11 @@ fn bench_raw<T: ZeroCopySend + std::fmt::Debug + Copy + Default + Send + 'static
     });
     let ports = RawPorts::<T>::open(&node, &ping, &pong);
     let msg = T::default();
+    let p = latency::measure(SAMPLES, || {
+        ports.send(msg);
+        ports.receive(WAIT).expect("pong");
+    });
+    latency::print(&format!("iceoryx2/raw/{label}"), &p);
     c.bench_function(&format!("iceoryx2/raw/{label}"), |b| {
         b.iter_custom(|iters| {
             let start = Instant::now();

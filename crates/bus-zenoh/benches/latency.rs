@@ -7,7 +7,7 @@
 //! `cargo bench -p flatflow-bus-zenoh -- --quick`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use flatflow_bus::{Bus, Publisher, Subscriber};
+use flatflow_bus::{latency, Bus, Publisher, Subscriber};
 use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
 use flatflow_msgs::{encode, Command, Message, ReferenceWindow, Topic};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -18,6 +18,8 @@ use zenoh::qos::CongestionControl;
 use zenoh::Wait;
 
 const WAIT: Duration = Duration::from_secs(5);
+/// Round trips timed one by one for the p50 / p99 line printed before criterion's run.
+const SAMPLES: usize = 5000;
 const POLL: Duration = Duration::from_millis(50);
 
 /// The thread answering pings; stops when dropped.
@@ -90,6 +92,11 @@ fn bench_bus<M: Message + Default>(c: &mut Criterion, label: &str) {
         }
     });
     let msg = M::default();
+    let p = latency::measure(SAMPLES, || {
+        out.publish(msg).unwrap();
+        back.recv_timeout(WAIT).unwrap().expect("pong");
+    });
+    latency::print(&format!("zenoh/bus/{label}"), &p);
     c.bench_function(&format!("zenoh/bus/{label}"), |bench| {
         bench.iter_custom(|iters| {
             let start = Instant::now();
@@ -135,6 +142,11 @@ fn bench_raw(c: &mut Criterion, label: &str, payload: Vec<u8>) {
             echo_out.put(s.payload().clone()).wait().unwrap();
         }
     });
+    let p = latency::measure(SAMPLES, || {
+        out.put(payload.clone()).wait().unwrap();
+        back.recv_timeout(WAIT).unwrap().expect("pong");
+    });
+    latency::print(&format!("zenoh/raw/{label}"), &p);
     c.bench_function(&format!("zenoh/raw/{label}"), |bench| {
         bench.iter_custom(|iters| {
             let start = Instant::now();

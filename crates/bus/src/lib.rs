@@ -8,6 +8,7 @@
 
 pub mod conformance;
 pub mod inproc;
+pub mod latency;
 
 use flatflow_msgs::{Message, MsgError, Topic};
 use std::time::Duration;
