@@ -9,6 +9,9 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+/// How long the logger naps when its queue is empty before it blocks for the next message.
+const NAP: Duration = Duration::from_millis(1);
+
 /// Errors of the logger service.
 #[derive(Debug, thiserror::Error)]
 pub enum LoggerError {
@@ -83,7 +86,18 @@ impl<B: Bus> LoggerService<B> {
             } else {
                 Duration::from_millis(50)
             };
-            match self.raw.recv_timeout(wait)? {
+            let sample = match self.raw.recv_timeout(Duration::ZERO)? {
+                Some(s) => Some(s),
+                None if stopping => None,
+                None => {
+                    // Queue empty: nap before blocking, so that the logger drains bursts
+                    // instead of waking once per message. It is a sink, never on the
+                    // lock-step path; the queues (128 per publisher) absorb a nap.
+                    std::thread::sleep(NAP);
+                    self.raw.recv_timeout(wait)?
+                }
+            };
+            match sample {
                 Some(sample) => {
                     if sample.topic == topics::REPORT.name {
                         if let Ok(r) = decode::<Report>(&sample.bytes) {
@@ -95,7 +109,8 @@ impl<B: Bus> LoggerService<B> {
                 None if stopping => return self.finish(expected),
                 None => {}
             }
-            if self.outcome_so_far(expected).complete() {
+            let all_reported = expected.iter().all(|s| self.reports.contains_key(*s));
+            if all_reported && self.outcome_so_far(expected).complete() {
                 return self.finish(expected);
             }
         }
