@@ -1,88 +1,71 @@
 //! Topics handled by name at run time (replay, resim): typed publishers for every recorded
-//! topic, and the floats of a message given its topic.
+//! topic, and the floats of a message given its topic. The name -> type mapping is
+//! `flatflow_msgs::topics::visit`.
 
 use anyhow::{anyhow, Result};
 use flatflow_bus::{Bus, Publisher};
 use flatflow_msgs::{decode, topics, Message, Topic};
+use std::collections::HashMap;
+
+/// Decodes bytes of one topic and publishes them with its typed publisher.
+type SendFn = Box<dyn FnMut(&[u8]) -> Result<()>>;
 
 /// One publisher per recorded topic.
-pub struct TopicPublishers<B: Bus> {
-    meas: B::Pub<flatflow_msgs::Measurement>,
-    truth: B::Pub<flatflow_msgs::TrueState>,
-    clock: B::Pub<flatflow_msgs::Clock>,
-    flat: B::Pub<flatflow_msgs::FlatState>,
-    raw: B::Pub<flatflow_msgs::ReferenceWindow>,
-    shaped: B::Pub<flatflow_msgs::ReferenceWindow>,
-    command: B::Pub<flatflow_msgs::Command>,
-    diag: B::Pub<flatflow_msgs::ControllerDiag>,
-    timing: B::Pub<flatflow_msgs::Timing>,
-    report: B::Pub<flatflow_msgs::Report>,
-    realtime: B::Pub<flatflow_msgs::RealtimeDiag>,
+pub struct TopicPublishers {
+    by_topic: HashMap<&'static str, SendFn>,
 }
 
-fn send<M: Message, P: Publisher<M>>(p: &mut P, t: Topic<M>, bytes: &[u8]) -> Result<()> {
-    let m: M = decode(bytes).map_err(|e| anyhow!("{}: {e}", t.name))?;
-    p.publish(m)?;
-    Ok(())
+/// Makes the typed publisher of a topic, wrapped as a [`SendFn`].
+struct MakeSend<'a, B: Bus>(&'a B);
+
+impl<B: Bus> topics::Visit for MakeSend<'_, B> {
+    type Out = Result<SendFn>;
+    fn visit<M: Message>(self, t: Topic<M>) -> Self::Out {
+        let mut publisher = self.0.publisher(t)?;
+        Ok(Box::new(move |bytes: &[u8]| {
+            let m: M = decode(bytes).map_err(|e| anyhow!("{}: {e}", t.name))?;
+            publisher.publish(m)?;
+            Ok(())
+        }))
+    }
 }
 
-impl<B: Bus> TopicPublishers<B> {
+impl TopicPublishers {
     /// A publisher on every recorded topic.
-    pub fn new(bus: &B) -> Result<Self> {
-        use topics::*;
-        Ok(Self {
-            meas: bus.publisher(MEASUREMENT)?,
-            truth: bus.publisher(TRUE_STATE)?,
-            clock: bus.publisher(CLOCK)?,
-            flat: bus.publisher(FLAT_STATE)?,
-            raw: bus.publisher(REFERENCE_RAW)?,
-            shaped: bus.publisher(REFERENCE_SHAPED)?,
-            command: bus.publisher(COMMAND)?,
-            diag: bus.publisher(CONTROLLER_DIAG)?,
-            timing: bus.publisher(TIMING)?,
-            report: bus.publisher(REPORT)?,
-            realtime: bus.publisher(REALTIME)?,
-        })
+    pub fn new<B: Bus>(bus: &B) -> Result<Self> {
+        let mut by_topic = HashMap::new();
+        for info in topics::ALL {
+            let send = topics::visit(info.name, MakeSend(bus))
+                .ok_or_else(|| anyhow!("no type for topic {}", info.name))??;
+            by_topic.insert(info.name, send);
+        }
+        Ok(Self { by_topic })
     }
 
     /// Decodes `bytes` as the type of `topic` and publishes it. The publisher renumbers
     /// `seq` from 0 per topic, as the original publisher did.
     pub fn publish(&mut self, topic: &str, bytes: &[u8]) -> Result<()> {
-        use topics::*;
-        match topic {
-            t if t == MEASUREMENT.name => send(&mut self.meas, MEASUREMENT, bytes),
-            t if t == TRUE_STATE.name => send(&mut self.truth, TRUE_STATE, bytes),
-            t if t == CLOCK.name => send(&mut self.clock, CLOCK, bytes),
-            t if t == FLAT_STATE.name => send(&mut self.flat, FLAT_STATE, bytes),
-            t if t == REFERENCE_RAW.name => send(&mut self.raw, REFERENCE_RAW, bytes),
-            t if t == REFERENCE_SHAPED.name => send(&mut self.shaped, REFERENCE_SHAPED, bytes),
-            t if t == COMMAND.name => send(&mut self.command, COMMAND, bytes),
-            t if t == CONTROLLER_DIAG.name => send(&mut self.diag, CONTROLLER_DIAG, bytes),
-            t if t == TIMING.name => send(&mut self.timing, TIMING, bytes),
-            t if t == REPORT.name => send(&mut self.report, REPORT, bytes),
-            t if t == REALTIME.name => send(&mut self.realtime, REALTIME, bytes),
-            other => Err(anyhow!("no publisher for topic {other}")),
+        match self.by_topic.get_mut(topic) {
+            Some(send) => send(bytes),
+            None => Err(anyhow!("no publisher for topic {topic}")),
         }
     }
 }
 
-/// The floats of a message of `topic` (None for an unknown topic or bytes that do not decode).
+/// The floats of a message of `topic` (None for an unknown topic or bytes that do not
+/// decode). Clock, report and the wall-clock topics count as having none: what they carry
+/// is bookkeeping, not the flight.
 pub fn floats_of(topic: &str, bytes: &[u8]) -> Option<Vec<f64>> {
     use topics::*;
-    fn f<M: Message>(_t: Topic<M>, b: &[u8]) -> Option<Vec<f64>> {
-        decode::<M>(b).ok().map(|m| m.floats())
-    }
-    match topic {
-        t if t == MEASUREMENT.name => f(MEASUREMENT, bytes),
-        t if t == TRUE_STATE.name => f(TRUE_STATE, bytes),
-        t if t == FLAT_STATE.name => f(FLAT_STATE, bytes),
-        t if t == REFERENCE_RAW.name => f(REFERENCE_RAW, bytes),
-        t if t == REFERENCE_SHAPED.name => f(REFERENCE_SHAPED, bytes),
-        t if t == COMMAND.name => f(COMMAND, bytes),
-        t if t == CONTROLLER_DIAG.name => f(CONTROLLER_DIAG, bytes),
-        t if t == CLOCK.name || t == TIMING.name || t == REPORT.name || t == REALTIME.name => {
-            Some(Vec::new())
+    struct Floats<'a>(&'a [u8]);
+    impl Visit for Floats<'_> {
+        type Out = Option<Vec<f64>>;
+        fn visit<M: Message>(self, _: Topic<M>) -> Self::Out {
+            decode::<M>(self.0).ok().map(|m| m.floats())
         }
-        _ => None,
     }
+    if [CLOCK.name, TIMING.name, REPORT.name, REALTIME.name].contains(&topic) {
+        return Some(Vec::new());
+    }
+    visit(topic, Floats(bytes)).flatten()
 }

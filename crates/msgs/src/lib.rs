@@ -171,6 +171,40 @@ pub mod topics {
     pub fn info(name: &str) -> Option<&'static TopicInfo> {
         ALL.iter().find(|t| t.name == name)
     }
+
+    /// Something done with a topic's message type, chosen at run time by the topic's name.
+    pub trait Visit {
+        /// What it gives.
+        type Out;
+        /// Does it for the typed topic.
+        fn visit<M: Message>(self, topic: Topic<M>) -> Self::Out;
+    }
+
+    /// Calls `v` with the typed topic called `name` (one of [`ALL`]); `None` for another
+    /// name. The one place that maps a topic name to its type.
+    pub fn visit<V: Visit>(name: &str, v: V) -> Option<V::Out> {
+        macro_rules! each {
+            ($($t:ident),*) => {
+                $(if name == $t.name {
+                    return Some(v.visit($t));
+                })*
+            };
+        }
+        each!(
+            MEASUREMENT,
+            TRUE_STATE,
+            CLOCK,
+            FLAT_STATE,
+            REFERENCE_RAW,
+            REFERENCE_SHAPED,
+            COMMAND,
+            CONTROLLER_DIAG,
+            TIMING,
+            REPORT,
+            REALTIME
+        );
+        None
+    }
 }
 
 /// Untyped description of a topic: what a logger or a replayer needs.

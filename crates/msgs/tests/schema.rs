@@ -558,3 +558,27 @@ fn a_mismatched_schema_is_caught() {
     assert!(clock(main_only), "missing dependency");
     assert!(!clock(Clock::SCHEMA.to_owned()), "the right schema passes");
 }
+
+/// `topics::visit` knows every topic of `topics::ALL`, with its type, and nothing else.
+#[test]
+fn visit_maps_every_topic_to_its_type() {
+    struct TypeName;
+    impl flatflow_msgs::topics::Visit for TypeName {
+        type Out = &'static str;
+        fn visit<M: flatflow_msgs::Message>(self, _: flatflow_msgs::Topic<M>) -> Self::Out {
+            M::TYPE_NAME
+        }
+    }
+    for info in flatflow_msgs::topics::ALL {
+        assert_eq!(
+            flatflow_msgs::topics::visit(info.name, TypeName),
+            Some(info.type_name),
+            "{}",
+            info.name
+        );
+    }
+    assert_eq!(
+        flatflow_msgs::topics::visit("/no/such/topic", TypeName),
+        None
+    );
+}

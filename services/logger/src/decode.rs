@@ -35,34 +35,27 @@ impl Decoded {
 pub(crate) fn decode_for(topic: &str, bytes: &[u8]) -> Option<Result<Decoded, MsgError>> {
     use topics::*;
     Some(match topic {
-        t if t == TRUE_STATE.name => typed(TRUE_STATE, bytes).map(Decoded::TrueState),
+        t if t == TRUE_STATE.name => decode::<TrueState>(bytes).map(Decoded::TrueState),
         t if t == REFERENCE_RAW.name => {
-            typed(REFERENCE_RAW, bytes).map(|w| Decoded::RawReference(Box::new(w)))
+            decode::<ReferenceWindow>(bytes).map(|w| Decoded::RawReference(Box::new(w)))
         }
         t if t == REFERENCE_SHAPED.name => {
-            typed(REFERENCE_SHAPED, bytes).map(|w| Decoded::ShapedReference(Box::new(w)))
+            decode::<ReferenceWindow>(bytes).map(|w| Decoded::ShapedReference(Box::new(w)))
         }
-        t if t == MEASUREMENT.name => plain(MEASUREMENT, bytes),
-        t if t == CLOCK.name => plain(CLOCK, bytes),
-        t if t == FLAT_STATE.name => plain(FLAT_STATE, bytes),
-        t if t == COMMAND.name => plain(COMMAND, bytes),
-        t if t == CONTROLLER_DIAG.name => plain(CONTROLLER_DIAG, bytes),
-        t if t == TIMING.name => plain(TIMING, bytes),
-        t if t == REPORT.name => plain(REPORT, bytes),
-        t if t == REALTIME.name => plain(REALTIME, bytes),
-        _ => return None,
+        other => return topics::visit(other, Plain(bytes)),
     })
 }
 
-/// Decodes with the type of `topic` (the topic argument only ties the type).
-fn typed<M: Message>(_topic: Topic<M>, bytes: &[u8]) -> Result<M, MsgError> {
-    decode::<M>(bytes)
-}
+/// Any other topic: validated with its type, only the stamp kept.
+struct Plain<'a>(&'a [u8]);
 
-fn plain<M: Message>(topic: Topic<M>, bytes: &[u8]) -> Result<Decoded, MsgError> {
-    typed(topic, bytes).map(|m| Decoded::Plain {
-        stamp_ns: m.header().stamp_ns,
-    })
+impl topics::Visit for Plain<'_> {
+    type Out = Result<Decoded, MsgError>;
+    fn visit<M: Message>(self, _: Topic<M>) -> Self::Out {
+        decode::<M>(self.0).map(|m| Decoded::Plain {
+            stamp_ns: m.header().stamp_ns,
+        })
+    }
 }
 
 #[cfg(test)]
