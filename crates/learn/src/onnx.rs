@@ -1,11 +1,14 @@
 //! ONNX export (prost-encoded `tract_onnx::pb` protobufs) and loading with tract.
 //!
 //! The exported graph takes the raw input `input: float[batch, 12]` and returns the
-//! de-normalized `output: float[batch, 6]`: `Sub`/`Div` by the input mean/std, `Gemm`
-//! (`transB = 1`, the `outputs x inputs` weights as stored) + `Relu` per hidden layer,
-//! `Concat` of the input and all earlier layers' outputs for the DenseNet, a linear `Gemm`,
-//! then `Mul`/`Add` by the label std/mean. Opset 13, IR version 8, so any ONNX runtime loads
-//! it; the architecture and normalization are also in the model's metadata properties.
+//! de-normalized `output: float[batch, 6]`. DNN: `Sub`/`Div` by the input mean/std, `Gemm`
+//! (`transB = 1`, the `outputs x inputs` weights as stored) + `Relu` per hidden layer, a
+//! linear `Gemm`, then `Mul`/`Add` by the label std/mean ([`graph_concat`]). DenseNet: the
+//! same function in a fixed-width form without `Concat` and with the normalization folded
+//! into the weights ([`dense_fixed_width`]; [`graph_concat`] writes the literal form).
+//! Opset 13, IR version 8, so any ONNX runtime loads it; the architecture, the seed and the
+//! shaper's fallback bound are in the model's metadata properties, the normalization in the
+//! JSON written next to it.
 
 use crate::features::{INPUT_DIM, OUTPUT_DIM};
 use crate::net::{Arch, Layer, Weights};
@@ -113,8 +116,17 @@ fn layer_source(g: &mut GraphProto, arch: Arch, outs: &[String], k: usize) -> St
     }
 }
 
-/// The ONNX graph of `w`.
+/// The ONNX graph of `w`: a chain for the DNN, the fixed-width form for the DenseNet
+/// ([`dense_fixed_width`]; [`graph_concat`] is the literal one).
 pub fn graph(w: &Weights) -> GraphProto {
+    match w.arch {
+        Arch::Dnn => graph_concat(w),
+        Arch::Densenet => dense_fixed_width(w),
+    }
+}
+
+/// The graph with the input normalization, `body` for the layers, and the output scaling.
+fn framed(w: &Weights, body: impl FnOnce(&mut GraphProto) -> String) -> GraphProto {
     let mut g = GraphProto {
         name: format!("flatflow_{}", w.arch.name()),
         input: vec![value_info(INPUT_NAME, INPUT_DIM)],
@@ -133,21 +145,151 @@ pub fn graph(w: &Weights) -> GraphProto {
         .push(node("Sub", &[INPUT_NAME, "in_mean"], "x_centered", vec![]));
     g.node
         .push(node("Div", &["x_centered", "in_std"], "x_norm", vec![]));
-    let mut outs = vec!["x_norm".to_string()];
-    for (k, layer) in w.hidden.iter().enumerate() {
-        let src = layer_source(&mut g, w.arch, &outs, k);
-        let lin = gemm(&mut g, layer, &src, &format!("h{k}"));
-        let h = format!("h{k}_relu");
-        g.node.push(node("Relu", &[&lin], &h, vec![]));
-        outs.push(h);
-    }
-    let src = layer_source(&mut g, w.arch, &outs, w.hidden.len());
-    let y = gemm(&mut g, &w.output, &src, "out");
+    let y = body(&mut g);
     g.node
         .push(node("Mul", &[&y, "out_std"], "y_scaled", vec![]));
     g.node
         .push(node("Add", &["y_scaled", "out_mean"], OUTPUT_NAME, vec![]));
     g
+}
+
+/// The literal form: each layer's input is the `Concat` of the normalized input and every
+/// earlier layer's output (the DNN: just the last output).
+pub fn graph_concat(w: &Weights) -> GraphProto {
+    framed(w, |g| {
+        let mut outs = vec!["x_norm".to_string()];
+        for (k, layer) in w.hidden.iter().enumerate() {
+            let src = layer_source(g, w.arch, &outs, k);
+            let lin = gemm(g, layer, &src, &format!("h{k}"));
+            let h = format!("h{k}_relu");
+            g.node.push(node("Relu", &[&lin], &h, vec![]));
+            outs.push(h);
+        }
+        let src = layer_source(g, w.arch, &outs, w.hidden.len());
+        gemm(g, &w.output, &src, "out")
+    })
+}
+
+/// The DenseNet without `Concat` and without separate normalization nodes: one state vector
+/// as wide as the output layer's input (12 + 5 x 30 = 162) holds the raw input and, as they
+/// are computed, the hidden layers' outputs, zeros elsewhere. Layer k reads the whole state
+/// with its weights padded by zero columns (`Gemm`), and its output, zero-padded to the
+/// state's width (`Pad`), is added into its own block (`Add`). The input normalization is
+/// folded into every layer's input-block weights and bias, the label scaling into the output
+/// layer (done in f64, rounded once to f32). The same function as [`graph_concat`]: tract
+/// splits a `Concat`-fed `Gemm` into one product per block, which with the normalization
+/// made 60 plan nodes; this form has 23, and per-node cost is what a network this small pays
+/// (BENCHMARKS.md: 33 -> ~20 us per evaluation).
+pub fn dense_fixed_width(w: &Weights) -> GraphProto {
+    let folded = fold_normalization(w);
+    let width = folded.output.inputs;
+    let mut g = GraphProto {
+        name: format!("flatflow_{}", w.arch.name()),
+        input: vec![value_info(INPUT_NAME, INPUT_DIM)],
+        output: vec![value_info(OUTPUT_NAME, OUTPUT_DIM)],
+        ..Default::default()
+    };
+    // Pad `src` (cols wide) with zeros to the state width, starting at column `at`.
+    let place = |g: &mut GraphProto, src: &str, out: &str, cols: usize, at: usize| {
+        let pads = format!("{out}_pads");
+        g.initializer.push(TensorProto {
+            name: pads.clone(),
+            dims: vec![4],
+            data_type: DataType::Int64 as i32,
+            int64_data: vec![0, at as i64, 0, (width - at - cols) as i64],
+            ..Default::default()
+        });
+        g.node.push(node("Pad", &[src, &pads], out, vec![]));
+    };
+    place(&mut g, INPUT_NAME, "s0", INPUT_DIM, 0);
+    let mut at = INPUT_DIM;
+    for (k, layer) in folded.hidden.iter().enumerate() {
+        let padded = Layer {
+            inputs: width,
+            outputs: layer.outputs,
+            w: pad_columns(layer, width),
+            b: layer.b.clone(),
+        };
+        let lin = gemm(&mut g, &padded, &format!("s{k}"), &format!("h{k}"));
+        let h = format!("h{k}_relu");
+        g.node.push(node("Relu", &[&lin], &h, vec![]));
+        let placed = format!("h{k}_placed");
+        place(&mut g, &h, &placed, layer.outputs, at);
+        let next = format!("s{}", k + 1);
+        g.node
+            .push(node("Add", &[&format!("s{k}"), &placed], &next, vec![]));
+        at += layer.outputs;
+    }
+    let last = format!("s{}", folded.hidden.len());
+    let y = gemm(&mut g, &folded.output, &last, "out");
+    g.node.push(node("Identity", &[&y], OUTPUT_NAME, vec![]));
+    g
+}
+
+/// `w` with its normalization folded into the weights: every layer's first [`INPUT_DIM`]
+/// columns (the input block, read raw instead of normalized) and the output layer's rows
+/// (de-normalized labels). The returned norms are the identity.
+fn fold_normalization(w: &Weights) -> Weights {
+    let (mean, std) = (&w.input_norm.mean, &w.input_norm.std);
+    let fold_input = |l: &Layer| -> (Vec<f64>, Vec<f64>) {
+        let mut wt: Vec<f64> = l.w.iter().map(|&v| f64::from(v)).collect();
+        let mut b: Vec<f64> = l.b.iter().map(|&v| f64::from(v)).collect();
+        for r in 0..l.outputs {
+            for j in 0..INPUT_DIM {
+                let v = wt[r * l.inputs + j] / f64::from(std[j]);
+                wt[r * l.inputs + j] = v;
+                b[r] -= v * f64::from(mean[j]);
+            }
+        }
+        (wt, b)
+    };
+    let to_layer = |l: &Layer, wt: Vec<f64>, b: Vec<f64>| Layer {
+        inputs: l.inputs,
+        outputs: l.outputs,
+        w: wt.into_iter().map(|v| v as f32).collect(),
+        b: b.into_iter().map(|v| v as f32).collect(),
+    };
+    let hidden = w
+        .hidden
+        .iter()
+        .map(|l| {
+            let (wt, b) = fold_input(l);
+            to_layer(l, wt, b)
+        })
+        .collect();
+    let (mut wt, mut b) = fold_input(&w.output);
+    let o = &w.output;
+    for r in 0..o.outputs {
+        let (s, m) = (
+            f64::from(w.label_norm.std[r]),
+            f64::from(w.label_norm.mean[r]),
+        );
+        for v in &mut wt[r * o.inputs..(r + 1) * o.inputs] {
+            *v *= s;
+        }
+        b[r] = b[r] * s + m;
+    }
+    let identity = |n: usize| crate::norm::Norm {
+        mean: vec![0.0; n],
+        std: vec![1.0; n],
+    };
+    Weights {
+        arch: w.arch,
+        hidden,
+        output: to_layer(o, wt, b),
+        input_norm: identity(INPUT_DIM),
+        label_norm: identity(OUTPUT_DIM),
+    }
+}
+
+/// `layer`'s `outputs x inputs` weights widened to `width` columns with zeros.
+fn pad_columns(layer: &Layer, width: usize) -> Vec<f32> {
+    let mut out = vec![0f32; layer.outputs * width];
+    for r in 0..layer.outputs {
+        out[r * width..r * width + layer.inputs]
+            .copy_from_slice(&layer.w[r * layer.inputs..(r + 1) * layer.inputs]);
+    }
+    out
 }
 
 /// The encoded ONNX model of `w`; `metadata` goes into the model's metadata properties.

@@ -143,3 +143,36 @@ fn a_file_that_is_not_onnx_or_has_other_shapes_is_a_load_error() {
     let err = OnnxNet::load(&wrong).unwrap_err().to_string();
     assert!(err.contains("output"), "{err}");
 }
+
+/// The committed DenseNet form (fixed width, normalization folded) computes what the literal
+/// `Concat` form computes, through tract, within the same tolerance.
+#[test]
+fn the_fixed_width_densenet_equals_the_concat_form() {
+    use prost::Message;
+    let dir = tempfile::tempdir().unwrap();
+    let out = train(&synthetic(300), &short(Arch::Densenet), &mut |_| {}).unwrap();
+    let load = |name: &str, graph| {
+        let model = tract_onnx::pb::ModelProto {
+            ir_version: 8,
+            opset_import: vec![tract_onnx::pb::OperatorSetIdProto {
+                domain: String::new(),
+                version: 13,
+            }],
+            graph: Some(graph),
+            ..Default::default()
+        };
+        let path = dir.path().join(name);
+        std::fs::write(&path, model.encode_to_vec()).unwrap();
+        OnnxNet::load(&path).unwrap()
+    };
+    let literal = load("concat.onnx", onnx::graph_concat(&out.weights));
+    let fixed = load("fixed.onnx", onnx::dense_fixed_width(&out.weights));
+    let inputs: Vec<[f32; INPUT_DIM]> = out.val.iter().map(|s| s.input).collect();
+    let (a, b) = (
+        literal.predict(&inputs).unwrap(),
+        fixed.predict(&inputs).unwrap(),
+    );
+    for (x, y) in a.iter().zip(&b) {
+        assert!(close(x, y), "concat {x:?} vs fixed {y:?}");
+    }
+}
