@@ -63,7 +63,7 @@ fn run_json_then_analyze_the_bag() {
 
 #[test]
 fn bad_input_gives_a_clear_error_and_exit_code() {
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 7] = [
         (
             &["run", "--trajectory", "/nonexistent/t.toml"],
             "cannot read /nonexistent/t.toml",
@@ -78,6 +78,15 @@ fn bad_input_gives_a_clear_error_and_exit_code() {
         (
             &["study", "/nonexistent/study.toml"],
             "reading /nonexistent/study.toml",
+        ),
+        (
+            &[
+                "study",
+                "config/studies/robustness.toml",
+                "--only",
+                "hurricane",
+            ],
+            "--only \"hurricane\": no such condition",
         ),
     ];
     for (args, needle) in cases {

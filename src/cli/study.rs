@@ -90,6 +90,18 @@ fn methods(names: &[String]) -> Result<Vec<Method>> {
 pub fn main(a: StudyArgs) -> Result<()> {
     let file = load(&a.file)?;
     let methods = methods(&file.methods)?;
+    if let Some(unknown) = a
+        .only
+        .iter()
+        .find(|n| !file.conditions.iter().any(|c| &c.name == *n))
+    {
+        let names: Vec<&str> = file.conditions.iter().map(|c| c.name.as_str()).collect();
+        bail!(
+            "--only {unknown:?}: no such condition in {} (has: {})",
+            a.file.display(),
+            names.join(", ")
+        );
+    }
     let config_dir = a
         .flight
         .config_dir
