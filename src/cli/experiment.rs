@@ -54,8 +54,11 @@ impl Method {
 /// Methods x test trajectories x trials (noise seeds 1..=trials), then the report.
 #[derive(Debug, Clone, Args)]
 pub struct ExperimentArgs {
-    /// Methods to compare.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Method::Pd, Method::Fmpc, Method::FmpcC])]
+    /// Methods to compare [default: all: the paper's four and the constrained variants].
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [
+        Method::Pd, Method::Fmpc, Method::FmpcC, Method::FmpcDnn, Method::FmpcDensenet,
+        Method::FmpcCDnn, Method::FmpcCDensenet,
+    ])]
     pub methods: Vec<Method>,
     /// Trajectories (numbers, names or files).
     #[arg(long, value_delimiter = ',', default_values_t = ["1".to_string(), "2".to_string(), "3".to_string()])]
