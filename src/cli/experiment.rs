@@ -79,14 +79,15 @@ pub struct ExperimentArgs {
     /// Report title.
     #[arg(long, default_value = "flatflow experiment")]
     pub title: String,
-    /// Methods (report labels) drawn in the x-y plots: the paper's Figures 5-7 set plus the
-    /// constrained DenseNet; every method when none of these flew.
+    /// Methods (report labels) drawn in the figures (bar chart, x-y plots; the tables list
+    /// every method): the paper's Figure 4-7 set plus the constrained DenseNet; every method
+    /// when none of these flew.
     #[arg(
         long,
         value_delimiter = ',',
         default_value = "PD,FMPC,FMPC+DNN,FMPC+DenseNet,FMPC-c+DenseNet"
     )]
-    pub xy_methods: Vec<String>,
+    pub figure_methods: Vec<String>,
     /// How the services talk: separate processes over iceoryx2 or zenoh, or threads of this
     /// process (inproc; the bags are identical, see tests/processes.rs).
     #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
@@ -193,7 +194,7 @@ pub fn report(
 pub fn main(a: ExperimentArgs) -> Result<()> {
     let bags = fly_grid(&a)?;
     let opts = ReportOptions {
-        xy_methods: a.xy_methods.clone(),
+        figure_methods: a.figure_methods.clone(),
         ..Default::default()
     };
     report(&bags, &a.out, &a.title, PAPER_NOTES, &opts)?;

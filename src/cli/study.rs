@@ -127,14 +127,14 @@ pub fn main(a: StudyArgs) -> Result<()> {
             bags: a.bags.join(&c.name),
             out: a.out.join(&c.name),
             title: format!("{}: {}", c.name, file.description),
-            xy_methods: Vec::new(),
+            figure_methods: Vec::new(),
             transport: a.transport,
             flight,
         };
         let bags = fly_grid(&grid)?;
         let opts = ReportOptions {
             no_xy_plots: !a.xy_plots,
-            xy_methods: Vec::new(),
+            figure_methods: Vec::new(),
         };
         let runs = report(&bags, &grid.out, &grid.title, &c.note, &opts)?;
         done.push((c, runs.into_iter().map(|r| r.metrics).collect::<Vec<_>>()));

@@ -48,8 +48,9 @@ fn write_file(path: &Path, text: &str) -> Result<(), AnalysisError> {
 pub struct ReportOptions {
     /// Leave out the x-y path plots (large SVGs; a study of many conditions skips them).
     pub no_xy_plots: bool,
-    /// Methods (labels) the x-y plots show; empty, or none of them flown: every method.
-    pub xy_methods: Vec<String>,
+    /// Methods (labels) the figures (bar chart, x-y plots) show; empty, or none of them
+    /// flown: every method. The tables always list every method.
+    pub figure_methods: Vec<String>,
 }
 
 /// Writes `out_dir/report.md` with its figures (`rms_bars.svg`, one `xy_*.svg` per
@@ -80,8 +81,15 @@ pub fn write_report_with(
     })?;
     let metrics: Vec<&RunMetrics> = runs.iter().map(|r| &r.metrics).collect();
     let summary = Summary::of(&metrics);
+    let shown = figure_runs(&metrics, &opts.figure_methods);
+    let figure_summary = Summary::of(&shown);
     let bars_title = "RMS tracking error (eq. 32), mean over trials";
-    draw_rms_bars(&out_dir.join(BARS_FILE), bars_title, &summary, &metrics)?;
+    draw_rms_bars(
+        &out_dir.join(BARS_FILE),
+        bars_title,
+        &figure_summary,
+        &shown,
+    )?;
     let mut figures = vec![(bars_title.to_owned(), BARS_FILE.to_owned())];
     let trajectories = if opts.no_xy_plots {
         &[][..]
@@ -90,7 +98,7 @@ pub fn write_report_with(
     };
     for (i, trajectory) in trajectories.iter().enumerate() {
         let file = format!("xy_{}_{}.svg", i + 1, slug(trajectory));
-        let plot = xy_plot(runs, &summary, trajectory, &opts.xy_methods);
+        let plot = xy_plot(runs, &figure_summary, trajectory);
         draw_xy_paths(&out_dir.join(&file), &plot)?;
         figures.push((plot.title, file));
     }
@@ -117,11 +125,23 @@ fn slug(name: &str) -> String {
     }
 }
 
-/// The x-y plot of one trajectory: the desired path, then per method (those of `only` when
-/// any of them flew) its first trial's flown path and shaped reference.
-fn xy_plot(runs: &[RunAnalysis], summary: &Summary, trajectory: &str, only: &[String]) -> XyPlot {
-    let shown = |m: &String| only.is_empty() || only.contains(m);
-    let only_flown = summary.methods.iter().any(shown);
+/// The runs the figures show: those of `methods`, or every run when none of them flew.
+fn figure_runs<'a>(metrics: &[&'a RunMetrics], methods: &[String]) -> Vec<&'a RunMetrics> {
+    let chosen: Vec<&RunMetrics> = metrics
+        .iter()
+        .copied()
+        .filter(|m| methods.contains(&m.label))
+        .collect();
+    if chosen.is_empty() {
+        metrics.to_vec()
+    } else {
+        chosen
+    }
+}
+
+/// The x-y plot of one trajectory: the desired path, then per method of `summary` its first
+/// trial's flown path and shaped reference.
+fn xy_plot(runs: &[RunAnalysis], summary: &Summary, trajectory: &str) -> XyPlot {
     let on_traj = |r: &&RunAnalysis| r.metrics.trajectory == trajectory;
     let mut series = Vec::new();
     if let Some(first) = runs.iter().find(on_traj) {
@@ -133,9 +153,6 @@ fn xy_plot(runs: &[RunAnalysis], summary: &Summary, trajectory: &str, only: &[St
         });
     }
     for (colour, method) in summary.methods.iter().enumerate() {
-        if only_flown && !shown(method) {
-            continue;
-        }
         let Some(run) = runs
             .iter()
             .filter(on_traj)

@@ -114,15 +114,23 @@ fn options_leave_out_the_xy_plots_or_restrict_their_methods() {
 
     let some = dir.path().join("some");
     let only_fmpc = ReportOptions {
-        xy_methods: vec!["FMPC".into(), "not flown".into()],
+        figure_methods: vec!["FMPC".into(), "not flown".into()],
         ..Default::default()
     };
-    write_report_with(&runs, &some, "t", "", &only_fmpc).unwrap();
+    let md = std::fs::read_to_string(write_report_with(&runs, &some, "t", "", &only_fmpc).unwrap())
+        .unwrap();
     let svg = std::fs::read_to_string(some.join("xy_1_test-1.svg")).unwrap();
     assert!(svg.contains("FMPC flown") && !svg.contains("PD flown"));
+    let bars = std::fs::read_to_string(some.join("rms_bars.svg")).unwrap();
+    let labels: Vec<&str> = bars.lines().map(str::trim).collect();
+    assert!(
+        labels.contains(&"FMPC") && !labels.contains(&"PD"),
+        "bars show the chosen methods"
+    );
+    assert!(md.contains("| PD | 0.3000"), "the tables keep every method");
     // None of the listed methods flew: every method is drawn rather than an empty plot.
     let none = ReportOptions {
-        xy_methods: vec!["LQR".into()],
+        figure_methods: vec!["LQR".into()],
         ..Default::default()
     };
     let other = dir.path().join("other");
