@@ -1,6 +1,6 @@
-//! Real-time mode across processes over zenoh: the controller process is killed mid-flight;
-//! the plant must hold hover (failsafe) while commands are missing, record the gap, and hand
-//! control back to a restarted controller.
+//! Real-time mode across processes, over zenoh and over iceoryx2: the controller process is
+//! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
+//! the gap, and hand control back to a restarted controller.
 
 mod common;
 
@@ -14,6 +14,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 struct Services {
+    transport: &'static str,
     exe: &'static str,
     config: std::path::PathBuf,
     ns: String,
@@ -27,7 +28,7 @@ impl Services {
                 "service",
                 name,
                 "--transport",
-                "zenoh",
+                self.transport,
                 "--realtime",
                 "--namespace",
                 &self.ns,
@@ -47,8 +48,16 @@ impl Services {
         c
     }
 
-    fn connect(&self) -> [&str; 2] {
-        ["--connect", &self.endpoint]
+    /// zenoh: the others connect to the logger's endpoint; iceoryx2 needs no address.
+    fn connect(&self) -> Vec<&str> {
+        self.endpoint_args("--connect")
+    }
+
+    fn endpoint_args(&self, flag: &'static str) -> Vec<&str> {
+        match self.transport {
+            "zenoh" => vec![flag, &self.endpoint],
+            _ => Vec::new(),
+        }
     }
 }
 
@@ -70,7 +79,16 @@ fn failsafe_flags(bag: &Path) -> Vec<(u64, u8)> {
 }
 
 #[test]
-fn killed_controller_means_hover_then_a_restarted_one_takes_over() {
+fn killed_controller_means_hover_then_a_restarted_one_takes_over_zenoh() {
+    killed_controller_then_restarted("zenoh");
+}
+
+#[test]
+fn killed_controller_means_hover_then_a_restarted_one_takes_over_iceoryx2() {
+    killed_controller_then_restarted("iceoryx2");
+}
+
+fn killed_controller_then_restarted(transport: &'static str) {
     let dir = tmp();
     let mut cfg = short_config(ControllerKind::Fmpc, false, 1);
     cfg.settle_s = 2.0;
@@ -78,15 +96,15 @@ fn killed_controller_means_hover_then_a_restarted_one_takes_over() {
     std::fs::write(&config, cfg.to_toml()).unwrap();
     let bag = dir.path().join("rt.mcap");
     let s = Services {
+        transport,
         exe: env!("CARGO_BIN_EXE_flatflow"),
         config,
-        ns: format!("rt{}", std::process::id()),
+        ns: format!("rt{transport}{}", std::process::id()),
         endpoint: format!("tcp/127.0.0.1:{}", free_port()),
     };
-    let mut logger = s.start(
-        "logger",
-        &["--listen", &s.endpoint, "--bag", bag.to_str().unwrap()],
-    );
+    let mut logger_args = s.endpoint_args("--listen");
+    logger_args.extend(["--bag", bag.to_str().unwrap()]);
+    let mut logger = s.start("logger", &logger_args);
     let mut others: Vec<Child> = ["estimator", "reference", "shaper"]
         .iter()
         .map(|n| s.start(n, &s.connect()))
