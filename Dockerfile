@@ -8,5 +8,7 @@ RUN cargo build --release --locked --bin flatflow
 FROM debian:bookworm-slim
 COPY --from=build /src/target/release/flatflow /usr/local/bin/flatflow
 COPY config /flatflow/config
+# The learned shapers' committed models (`--shaper dnn|densenet` looks in ./models).
+COPY models /flatflow/models
 WORKDIR /flatflow
 ENTRYPOINT ["flatflow"]

@@ -5,8 +5,9 @@
 #   docker compose run --rm config        # writes /shared/run.toml (FMPC on test-1)
 #   docker compose up                     # flies it; the bag lands in ./bags/compose.mcap
 #
-# Swap a service without touching the others, e.g. the PD controller:
+# Swap a service without touching the others, e.g. the PD controller or a learned shaper:
 #   FLATFLOW_CONTROLLER=pd docker compose run --rm config && docker compose up
+#   FLATFLOW_SHAPER=densenet docker compose run --rm config && docker compose up
 # iceoryx2 across containers would need /dev/shm and /tmp/iceoryx2 shared (ipc: host);
 # zenoh is the transport here.
 x-service: &service
@@ -32,7 +33,7 @@ services:
     <<: *service
     profiles: ["setup"]
     entrypoint: ["sh", "-c"]
-    command: ["flatflow config --controller ${FLATFLOW_CONTROLLER:-fmpc} --trajectory ${FLATFLOW_TRAJECTORY:-1} > /shared/run.toml"]
+    command: ["flatflow config --controller ${FLATFLOW_CONTROLLER:-fmpc} --shaper ${FLATFLOW_SHAPER:-none} --trajectory ${FLATFLOW_TRAJECTORY:-1} > /shared/run.toml"]
   estimator:
     <<: *service
     command: ["service", "estimator", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
