@@ -85,14 +85,7 @@ struct ModelInfo {
 /// Trains, exports, checks the export with tract, and writes the metadata and loss plot.
 pub fn main(a: TrainArgs) -> Result<()> {
     let ds = Dataset::read_csv(&a.data).with_context(|| format!("reading {}", a.data.display()))?;
-    let cfg = TrainConfig {
-        arch: a.arch.into(),
-        epochs: a.epochs,
-        batch: a.batch,
-        lr: a.lr,
-        seed: a.seed,
-        val_fraction: a.val_fraction,
-    };
+    let cfg = a.config();
     let bar = ProgressBar::new(cfg.epochs as u64).with_style(
         ProgressStyle::with_template("{bar:40} epoch {pos}/{len}  {msg}  [{elapsed_precise}]")
             .expect("static template"),
@@ -120,9 +113,14 @@ pub fn main(a: TrainArgs) -> Result<()> {
     ];
     onnx::write(&model_path, &onnx::export(&out.weights, &meta))?;
     let diff = check_export(&model_path, &out)?;
-    let mut info = info(&a, &out, &ds, command, train_seconds, diff);
-    info.max_reference_gap_m = gap;
-    info.max_offset_m = max_offset;
+    let run = RunFacts {
+        command,
+        secs: train_seconds,
+        diff,
+        gap,
+        max_offset,
+    };
+    let info = info(&a, &out, &ds, run);
     let json_path = a.out.join(format!("{name}.json"));
     let text = serde_json::to_string_pretty(&info)?;
     std::fs::write(&json_path, text + "\n")
@@ -163,26 +161,35 @@ fn check_export(path: &Path, out: &TrainOutcome) -> Result<f32> {
     Ok(diff)
 }
 
-fn info(
-    a: &TrainArgs,
-    out: &TrainOutcome,
-    ds: &Dataset,
+/// What a training run measured besides the outcome, for [`ModelInfo`].
+struct RunFacts {
     command: String,
     secs: f64,
     diff: f32,
-) -> ModelInfo {
+    gap: f64,
+    max_offset: f64,
+}
+
+impl TrainArgs {
+    /// The training configuration these arguments give.
+    fn config(&self) -> TrainConfig {
+        TrainConfig {
+            arch: self.arch.into(),
+            epochs: self.epochs,
+            batch: self.batch,
+            lr: self.lr,
+            seed: self.seed,
+            val_fraction: self.val_fraction,
+        }
+    }
+}
+
+fn info(a: &TrainArgs, out: &TrainOutcome, ds: &Dataset, run: RunFacts) -> ModelInfo {
     let last = out.history.last().copied();
     ModelInfo {
         arch: Arch::from(a.arch).name(),
-        command,
-        config: TrainConfig {
-            arch: a.arch.into(),
-            epochs: a.epochs,
-            batch: a.batch,
-            lr: a.lr,
-            seed: a.seed,
-            val_fraction: a.val_fraction,
-        },
+        command: run.command,
+        config: a.config(),
         dataset: a.data.display().to_string(),
         dataset_tuples: ds.len(),
         train_tuples: out.train_len,
@@ -190,10 +197,10 @@ fn info(
         final_train_rmse: last.map_or(f32::NAN, |l| l.train_rmse),
         final_val_rmse: last.map_or(f32::NAN, |l| l.val_rmse),
         val_rmse_m: out.val_rmse_m,
-        train_seconds: secs,
-        max_reference_gap_m: f64::NAN,
-        max_offset_m: f64::NAN,
-        tract_vs_candle_max_abs: diff,
+        train_seconds: run.secs,
+        max_reference_gap_m: run.gap,
+        max_offset_m: run.max_offset,
+        tract_vs_candle_max_abs: run.diff,
         weights_fnv1a: format!("{:016x}", fnv1a(&out.weights)),
         history: out.history.clone(),
     }

@@ -6,7 +6,8 @@
 //! `cargo bench -p flatflow-bus-iceoryx2 -- --quick`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use flatflow_bus::{latency, Bus, Publisher, Subscriber};
+use flatflow_bus::latency::{self, Echo};
+use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_msgs::{Command, Message, ReferenceWindow, Topic};
 use iceoryx2::port::listener::Listener;
@@ -14,9 +15,6 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as RawPublisher;
 use iceoryx2::port::subscriber::Subscriber as RawSubscriber;
 use iceoryx2::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 type Ipc = ipc_threadsafe::Service;
@@ -24,37 +22,6 @@ const WAIT: Duration = Duration::from_secs(5);
 /// Round trips timed one by one for the p50 / p99 line printed before criterion's run.
 const SAMPLES: usize = 5000;
 const POLL: Duration = Duration::from_millis(50);
-
-/// The thread answering pings; stops when dropped.
-struct Echo {
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Echo {
-    fn spawn(mut step: impl FnMut() + Send + 'static) -> Self {
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::spawn(move || {
-            while !flag.load(Ordering::Relaxed) {
-                step();
-            }
-        });
-        Self {
-            stop,
-            thread: Some(thread),
-        }
-    }
-}
-
-impl Drop for Echo {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            t.join().expect("echo thread");
-        }
-    }
-}
 
 fn bench_bus<M: Message + Default>(c: &mut Criterion, label: &str) {
     let bus = IceoryxBus::new(&format!("bench-bus-{}-{label}", std::process::id())).unwrap();

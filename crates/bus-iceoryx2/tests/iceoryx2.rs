@@ -1,23 +1,14 @@
 //! The shared conformance suite and the iceoryx2-specific cases (validation, full queues,
 //! foreign publishers). Every test has its own namespace, so tests run in parallel.
 
+use flatflow_bus::conformance::unique_namespace as namespace;
 use flatflow_bus::{Bus, Publisher, RawSubscriber, Subscriber};
 use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions, QUEUE_DEPTH};
 use flatflow_msgs::{decode, topics, Command, ReferenceWindow};
 use iceoryx2::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 const WAIT: Duration = Duration::from_secs(5);
-
-fn namespace() -> String {
-    static N: AtomicU64 = AtomicU64::new(0);
-    format!(
-        "test-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
 
 fn make_bus() -> IceoryxBus {
     IceoryxBus::new(&namespace()).expect("iceoryx2 bus")

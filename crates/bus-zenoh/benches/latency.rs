@@ -7,12 +7,10 @@
 //! `cargo bench -p flatflow-bus-zenoh -- --quick`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use flatflow_bus::{latency, Bus, Publisher, Subscriber};
+use flatflow_bus::latency::{self, Echo};
+use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
 use flatflow_msgs::{encode, Command, Message, ReferenceWindow, Topic};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
 use zenoh::Wait;
@@ -21,37 +19,6 @@ const WAIT: Duration = Duration::from_secs(5);
 /// Round trips timed one by one for the p50 / p99 line printed before criterion's run.
 const SAMPLES: usize = 5000;
 const POLL: Duration = Duration::from_millis(50);
-
-/// The thread answering pings; stops when dropped.
-struct Echo {
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Echo {
-    fn spawn(mut step: impl FnMut() + Send + 'static) -> Self {
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let thread = std::thread::spawn(move || {
-            while !flag.load(Ordering::Relaxed) {
-                step();
-            }
-        });
-        Self {
-            stop,
-            thread: Some(thread),
-        }
-    }
-}
-
-impl Drop for Echo {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            t.join().expect("echo thread");
-        }
-    }
-}
 
 /// Session A listening on a free loopback port, session B connected to it.
 fn two_buses(label: &str) -> (ZenohBus, ZenohBus) {

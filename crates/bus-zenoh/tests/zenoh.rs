@@ -2,23 +2,14 @@
 //! topic, and two sessions talking over TCP on the loopback. Every test has its own session
 //! and namespace, so tests run in parallel.
 
+use flatflow_bus::conformance::unique_namespace as namespace;
 use flatflow_bus::{Bus, Publisher, RawSubscriber, Subscriber};
 use flatflow_bus_zenoh::{Mode, ZenohBus, ZenohOptions};
 use flatflow_msgs::{encode, topics, Clock, Command};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 use zenoh::Wait;
 
 const WAIT: Duration = Duration::from_secs(5);
-
-fn namespace() -> String {
-    static N: AtomicU64 = AtomicU64::new(0);
-    format!(
-        "test-{}-{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::Relaxed)
-    )
-}
 
 /// A peer listening on a free loopback port only, reachable by nobody else.
 fn make_bus() -> ZenohBus {

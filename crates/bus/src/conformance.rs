@@ -15,6 +15,17 @@ fn clock(tick: u64) -> Clock {
     }
 }
 
+/// A namespace no other test of this process uses (`test-<pid>-<n>`), so that a backend's
+/// tests can run in parallel on one host.
+pub fn unique_namespace() -> String {
+    static N: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    format!(
+        "test-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+    )
+}
+
 /// Messages arrive in order, with the publisher's sequence numbers.
 pub fn delivery_and_order<B: Bus>(bus: B) {
     let mut sub = bus.subscriber(topics::CLOCK).unwrap();

@@ -1,7 +1,42 @@
 //! Round-trip percentiles for the backends' latency benches: criterion reports a mean, the
 //! issue asks for p50 and p99. Bench support only; nothing in the pipeline uses it.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// The thread answering pings in a round-trip bench: runs `step` until dropped.
+pub struct Echo {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Echo {
+    /// Calls `step` in a loop on a new thread (`step` should wait with a timeout).
+    pub fn spawn(mut step: impl FnMut() + Send + 'static) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::spawn(move || {
+            while !flag.load(Ordering::Relaxed) {
+                step();
+            }
+        });
+        Self {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Echo {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            t.join().expect("echo thread");
+        }
+    }
+}
 
 /// Percentiles of a sample of round trips.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -125,49 +125,43 @@ pub fn graph(w: &Weights) -> GraphProto {
     }
 }
 
-/// The graph with the input normalization, `body` for the layers, and the output scaling.
-fn framed(w: &Weights, body: impl FnOnce(&mut GraphProto) -> String) -> GraphProto {
+/// The literal form: each layer's input is the `Concat` of the normalized input and every
+/// earlier layer's output (the DNN: just the last output).
+pub fn graph_concat(w: &Weights) -> GraphProto {
     let mut g = GraphProto {
         name: format!("flatflow_{}", w.arch.name()),
         input: vec![value_info(INPUT_NAME, INPUT_DIM)],
         output: vec![value_info(OUTPUT_NAME, OUTPUT_DIM)],
         ..Default::default()
     };
-    g.initializer
-        .push(tensor("in_mean", &[INPUT_DIM], &w.input_norm.mean));
-    g.initializer
-        .push(tensor("in_std", &[INPUT_DIM], &w.input_norm.std));
-    g.initializer
-        .push(tensor("out_mean", &[OUTPUT_DIM], &w.label_norm.mean));
-    g.initializer
-        .push(tensor("out_std", &[OUTPUT_DIM], &w.label_norm.std));
+    let norms = [
+        ("in_mean", &w.input_norm.mean),
+        ("in_std", &w.input_norm.std),
+        ("out_mean", &w.label_norm.mean),
+        ("out_std", &w.label_norm.std),
+    ];
+    for (name, values) in norms {
+        g.initializer.push(tensor(name, &[values.len()], values));
+    }
     g.node
         .push(node("Sub", &[INPUT_NAME, "in_mean"], "x_centered", vec![]));
     g.node
         .push(node("Div", &["x_centered", "in_std"], "x_norm", vec![]));
-    let y = body(&mut g);
+    let mut outs = vec!["x_norm".to_string()];
+    for (k, layer) in w.hidden.iter().enumerate() {
+        let src = layer_source(&mut g, w.arch, &outs, k);
+        let lin = gemm(&mut g, layer, &src, &format!("h{k}"));
+        let h = format!("h{k}_relu");
+        g.node.push(node("Relu", &[&lin], &h, vec![]));
+        outs.push(h);
+    }
+    let src = layer_source(&mut g, w.arch, &outs, w.hidden.len());
+    let y = gemm(&mut g, &w.output, &src, "out");
     g.node
         .push(node("Mul", &[&y, "out_std"], "y_scaled", vec![]));
     g.node
         .push(node("Add", &["y_scaled", "out_mean"], OUTPUT_NAME, vec![]));
     g
-}
-
-/// The literal form: each layer's input is the `Concat` of the normalized input and every
-/// earlier layer's output (the DNN: just the last output).
-pub fn graph_concat(w: &Weights) -> GraphProto {
-    framed(w, |g| {
-        let mut outs = vec!["x_norm".to_string()];
-        for (k, layer) in w.hidden.iter().enumerate() {
-            let src = layer_source(g, w.arch, &outs, k);
-            let lin = gemm(g, layer, &src, &format!("h{k}"));
-            let h = format!("h{k}_relu");
-            g.node.push(node("Relu", &[&lin], &h, vec![]));
-            outs.push(h);
-        }
-        let src = layer_source(g, w.arch, &outs, w.hidden.len());
-        gemm(g, &w.output, &src, "out")
-    })
 }
 
 /// The DenseNet without `Concat` and without separate normalization nodes: one state vector
@@ -179,7 +173,7 @@ pub fn graph_concat(w: &Weights) -> GraphProto {
 /// layer (done in f64, rounded once to f32). The same function as [`graph_concat`]: tract
 /// splits a `Concat`-fed `Gemm` into one product per block, which with the normalization
 /// made 60 plan nodes; this form has 23, and per-node cost is what a network this small pays
-/// (BENCHMARKS.md: 33 -> ~20 us per evaluation).
+/// (BENCHMARKS.md: 33 -> 23 us per evaluation).
 pub fn dense_fixed_width(w: &Weights) -> GraphProto {
     let folded = fold_normalization(w);
     let width = folded.output.inputs;
