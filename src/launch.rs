@@ -166,11 +166,6 @@ fn child_args(
     if kind == ServiceKind::Logger {
         a.extend(["--bag".into(), bag.display().to_string()]);
     }
-    if kind == ServiceKind::Plant && o.transport == Transport::Iceoryx2 {
-        // iceoryx2 connects a subscriber on the publisher's next send, and every hello the
-        // plant waited for was sent after its service's ports existed: nothing to wait for.
-        a.extend(["--startup-grace-ms".into(), "0".into()]);
-    }
     a
 }
 

@@ -9,7 +9,7 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::{EstimatorService, EstimatorStats};
 use flatflow_logger::{LoggerOutcome, LoggerService, Recorder};
-use flatflow_plant::{run_ticks, Plant, PlantStats};
+use flatflow_plant::{Plant, PlantStats};
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceError, ServiceOptions, PUBLISHING_SERVICES};
 use flatflow_shaper::ShaperService;
@@ -54,8 +54,6 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     cfg.validate()?;
     let traj =
         Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
-    let n_ticks = run_ticks(cfg, traj.duration_s());
-    let start = traj.sample(0.0);
     let bus = InProcBus::new();
     // Every endpoint exists before any thread starts: nobody misses the first message.
     let recorder = Recorder::create(bag, &bag_metadata(cfg, bus.backend()), Default::default())
@@ -63,6 +61,7 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let logger = LoggerService::new(&bus, recorder)?;
     let controller = ControllerService::new(&bus, cfg, opts)?;
     let window = controller.window_len();
+    let plant = Plant::for_trajectory(&bus, cfg, &traj, opts)?;
     let reference = ReferenceService::new(&bus, traj, 1.0 / cfg.controller.rate_hz, window, opts)?;
     let shaper = ShaperService::new(
         &bus,
@@ -70,7 +69,6 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
         opts,
     )?;
     let estimator = EstimatorService::new(&bus, cfg, opts)?;
-    let plant = Plant::new(&bus, cfg, (start.pos, start.yaw), n_ticks, opts)?;
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
     let (plant_r, est_r, rest, rec_r) = std::thread::scope(|s| {

@@ -17,7 +17,7 @@ use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::EstimatorService;
 use flatflow_logger::{LoggerService, Recorder};
 use flatflow_msgs::{topics, Hello};
-use flatflow_plant::{run_ticks, Plant};
+use flatflow_plant::Plant;
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceOptions, PUBLISHING_SERVICES};
 use flatflow_shaper::ShaperService;
@@ -194,14 +194,7 @@ fn serve<B: Bus>(
 fn plant<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions) -> Result<()> {
     let traj =
         Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
-    let start = traj.sample(0.0);
-    let plant = Plant::new(
-        bus,
-        cfg,
-        (start.pos, start.yaw),
-        run_ticks(cfg, traj.duration_s()),
-        o.service,
-    )?;
+    let plant = Plant::for_trajectory(bus, cfg, &traj, o.service)?;
     let mut hellos = bus.subscriber(topics::HELLO)?;
     let mut answer = bus.publisher(topics::HELLO)?;
     ready(ServiceKind::Plant);

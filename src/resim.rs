@@ -14,7 +14,7 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::EstimatorService;
 use flatflow_msgs::topics::*;
-use flatflow_plant::{run_ticks, Plant};
+use flatflow_plant::Plant;
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceError, ServiceOptions};
 use flatflow_shaper::{PassThrough, ShaperService};
@@ -136,15 +136,7 @@ fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
         || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
     Ok(match kind {
         ServiceKind::Plant => {
-            let t = traj()?;
-            let s0 = t.sample(0.0);
-            let p = Plant::new(
-                bus,
-                cfg,
-                (s0.pos, s0.yaw),
-                run_ticks(cfg, t.duration_s()),
-                opts,
-            )?;
+            let p = Plant::for_trajectory(bus, cfg, &traj()?, opts)?;
             Box::new(move || p.run().map(drop))
         }
         ServiceKind::Estimator => {

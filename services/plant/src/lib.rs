@@ -10,6 +10,7 @@ use flatflow_bus::{recv_matching, Bus, Publisher};
 use flatflow_core::config::RunConfig;
 use flatflow_core::dynamics::{Measured, Truth, Vehicle};
 use flatflow_core::flatness::Input;
+use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp};
 use flatflow_service::{input_from_msg, ServiceError, ServiceOptions};
 
@@ -49,6 +50,19 @@ pub fn run_ticks(cfg: &RunConfig, trajectory_s: f64) -> u64 {
 }
 
 impl<B: Bus> Plant<B> {
+    /// The plant of a flight along `traj`: hovering at its start, running for the
+    /// trajectory plus the settle time ([`run_ticks`]).
+    pub fn for_trajectory(
+        bus: &B,
+        cfg: &RunConfig,
+        traj: &Trajectory,
+        opts: ServiceOptions,
+    ) -> Result<Self, ServiceError> {
+        let start = traj.sample(0.0);
+        let n_ticks = run_ticks(cfg, traj.duration_s());
+        Self::new(bus, cfg, (start.pos, start.yaw), n_ticks, opts)
+    }
+
     /// Creates the vehicle hovering at `start` (position, yaw) and the bus endpoints.
     pub fn new(
         bus: &B,
