@@ -343,7 +343,10 @@ impl OnnxNet {
     /// output are not `[batch, 12]` and `[batch, 6]` floats, is an error.
     pub fn load(path: &Path) -> Result<Self, LearnError> {
         let err = onnx_err(path);
-        let model = tract_onnx::onnx().model_for_path(path).map_err(&err)?;
+        // Read and decode the file once: the protobuf gives the metadata and the model.
+        let onnx = tract_onnx::onnx();
+        let proto = onnx.proto_model_for_path(path).map_err(&err)?;
+        let model = onnx.model_for_proto_model(&proto).map_err(&err)?;
         let typed = model.clone().into_typed().map_err(&err)?;
         check_io(&typed)
             .map_err(|reason| LearnError::Onnx(format!("{}: {reason}", path.display())))?;
@@ -352,9 +355,6 @@ impl OnnxNet {
             .map_err(&err)?
             .into_runnable()
             .map_err(&err)?;
-        let bytes = std::fs::read(path).map_err(LearnError::io(path))?;
-        let proto = ModelProto::decode(bytes.as_slice())
-            .map_err(|e| LearnError::Onnx(format!("{}: {e}", path.display())))?;
         let metadata = proto
             .metadata_props
             .into_iter()
