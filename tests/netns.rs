@@ -9,7 +9,6 @@ use common::*;
 use flatflow::pipeline::run_inproc;
 use flatflow_core::config::ControllerKind;
 use flatflow_service::ServiceOptions;
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
@@ -60,7 +59,7 @@ impl Hosts {
 
     fn start(&self, host: &str, name: &str, config: &Path, extra: &[&str]) -> Child {
         let ns = format!("net{}", std::process::id());
-        let mut c = Command::new("ip")
+        let c = Command::new("ip")
             .args([
                 "netns",
                 "exec",
@@ -79,12 +78,7 @@ impl Hosts {
             .stdout(Stdio::piped())
             .spawn()
             .expect("ip netns exec");
-        let mut line = String::new();
-        BufReader::new(c.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("READY");
-        assert!(line.starts_with("READY"), "{name} on {host}: {line:?}");
-        c
+        ready(c, &format!("{name} on {host}"))
     }
 }
 

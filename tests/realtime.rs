@@ -8,7 +8,6 @@ use common::*;
 use flatflow_bag::Bag;
 use flatflow_core::config::ControllerKind;
 use flatflow_msgs::topics;
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -23,7 +22,7 @@ struct Services {
 
 impl Services {
     fn start(&self, name: &str, extra: &[&str]) -> Child {
-        let mut c = Command::new(self.exe)
+        let c = Command::new(self.exe)
             .args([
                 "service",
                 name,
@@ -40,12 +39,7 @@ impl Services {
             .stderr(Stdio::inherit())
             .spawn()
             .expect("service starts");
-        let mut line = String::new();
-        BufReader::new(c.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("READY line");
-        assert!(line.starts_with("READY"), "{name}: {line:?}");
-        c
+        ready(c, name)
     }
 
     /// zenoh: the others connect to the logger's endpoint; iceoryx2 needs no address.

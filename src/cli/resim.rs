@@ -1,5 +1,6 @@
 //! `flatflow resim`.
 
+use super::run::ControllerArg;
 use anyhow::{bail, Result};
 use clap::Args;
 use flatflow::process::ServiceKind;
@@ -14,9 +15,9 @@ pub struct ResimArgs {
     /// The service to re-run: plant, estimator, reference, shaper or controller.
     #[arg(long)]
     pub replace: ServiceKind,
-    /// Change the controller kind of the fresh service (pd or fmpc).
-    #[arg(long)]
-    pub controller: Option<String>,
+    /// Change the controller kind of the fresh service.
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
     /// Change the FMPC horizon.
     #[arg(long)]
     pub horizon: Option<usize>,
@@ -33,12 +34,9 @@ pub struct ResimArgs {
 
 /// Runs the resim and prints the difference report.
 pub fn main(a: ResimArgs) -> Result<()> {
-    let kind = match a.controller.as_deref() {
-        None => None,
-        Some("pd") => Some(flatflow_core::config::ControllerKind::Pd),
-        Some("fmpc") => Some(flatflow_core::config::ControllerKind::Fmpc),
-        Some(other) => bail!("--controller takes pd or fmpc, not {other:?}"),
-    };
+    let kind = a
+        .controller
+        .map(flatflow_core::config::ControllerKind::from);
     let report = resim(&a.bag, a.replace, |cfg| {
         if let Some(k) = kind {
             cfg.controller.kind = k;

@@ -23,6 +23,18 @@ pub fn short_config(kind: ControllerKind, constrained: bool, seed: u64) -> RunCo
     build(&choice).expect("fixture config builds")
 }
 
+/// Reads a started service's first stdout line and checks it is its `READY`; returns the
+/// child (its stdout is consumed).
+pub fn ready(mut c: std::process::Child, what: &str) -> std::process::Child {
+    use std::io::BufRead;
+    let mut line = String::new();
+    std::io::BufReader::new(c.stdout.take().expect("stdout piped"))
+        .read_line(&mut line)
+        .expect("READY line");
+    assert!(line.starts_with("READY"), "{what}: {line:?}");
+    c
+}
+
 /// A fresh temporary directory.
 pub fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
