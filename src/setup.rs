@@ -164,13 +164,13 @@ pub fn build(choice: &RunChoice) -> Result<RunConfig> {
 /// The learned shaper's model file from `--models DIR`, made absolute so that every service
 /// process finds it whatever its working directory.
 fn shaper_model(choice: &RunChoice) -> Result<Option<PathBuf>> {
-    let (Some(dir), Some(default)) = (
+    let (Some(dir), Some(name)) = (
         &choice.models_dir,
-        flatflow_shaper::model_path(choice.shaper),
+        flatflow_shaper::model_file(choice.shaper),
     ) else {
         return Ok(None);
     };
-    let file = dir.join(default.file_name().context("model file name")?);
+    let file = dir.join(name);
     let abs = std::fs::canonicalize(&file)
         .with_context(|| format!("shaper model {} (from --models)", file.display()))?;
     Ok(Some(abs))

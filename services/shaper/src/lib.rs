@@ -56,13 +56,18 @@ pub enum ShaperError {
     },
 }
 
+/// The model file name of a learned shaper (`dnn.onnx`, `densenet.onnx`); None for none.
+pub fn model_file(kind: ShaperKind) -> Option<&'static str> {
+    match kind {
+        ShaperKind::None => None,
+        ShaperKind::Dnn => Some("dnn.onnx"),
+        ShaperKind::Densenet => Some("densenet.onnx"),
+    }
+}
+
 /// The models directory: `./models` when it holds the model, else the one of this source tree.
 pub fn model_path(kind: ShaperKind) -> Option<PathBuf> {
-    let file = match kind {
-        ShaperKind::None => return None,
-        ShaperKind::Dnn => "dnn.onnx",
-        ShaperKind::Densenet => "densenet.onnx",
-    };
+    let file = model_file(kind)?;
     let local = Path::new("models").join(file);
     if local.exists() {
         return Some(local);
