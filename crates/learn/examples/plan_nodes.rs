@@ -1,13 +1,23 @@
-//! Prints the nodes of a shaper model's optimized tract plan at batch 1 (what the shaper
-//! step benchmark pays per node): `cargo run -p flatflow-learn --example plan_nodes -- FILE`.
+//! Prints the nodes of a shaper model's tract plan at batch 1, optimized as the shaper does
+//! it (`OnnxNet`: code generation without the declutter pass), which is what the shaper step
+//! benchmark pays per node: `cargo run -p flatflow-learn --example plan_nodes -- FILE`.
+//! `--declutter` shows tract's full `into_optimized` plan instead.
 use tract_onnx::prelude::*;
 
 fn main() -> TractResult<()> {
-    let path = std::env::args().nth(1).expect("model path");
-    let model = tract_onnx::onnx()
-        .model_for_path(&path)?
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let path = args
+        .iter()
+        .find(|a| !a.starts_with("--"))
+        .expect("model path");
+    let mut model = tract_onnx::onnx()
+        .model_for_path(path)?
         .with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), tvec!(1, 12)))?
-        .into_optimized()?;
+        .into_typed()?;
+    if args.iter().any(|a| a == "--declutter") {
+        model.declutter()?;
+    }
+    model.optimize()?;
     for n in model.nodes() {
         println!("{:>3} {:<30} {}", n.id, n.name, n.op().name());
     }

@@ -3,9 +3,10 @@
 //! The exported graph takes the raw input `input: float[batch, 12]` and returns the
 //! de-normalized `output: float[batch, 6]`. DNN: `Sub`/`Div` by the input mean/std, `Gemm`
 //! (`transB = 1`, the `outputs x inputs` weights as stored) + `Relu` per hidden layer, a
-//! linear `Gemm`, then `Mul`/`Add` by the label std/mean ([`graph_concat`]). DenseNet: the
-//! same function in a fixed-width form without `Concat` and with the normalization folded
-//! into the weights ([`dense_fixed_width`]; [`graph_concat`] writes the literal form).
+//! linear `Gemm`, then `Mul`/`Add` by the label std/mean; the DenseNet feeds each layer the
+//! `Concat` of the input and every earlier output ([`graph_concat`], the literal form). What
+//! is exported is the same function with the normalization folded into the weights
+//! ([`graph_folded`]).
 //! Opset 13, IR version 8, so any ONNX runtime loads it; the architecture, the seed and the
 //! shaper's fallback bound are in the model's metadata properties, the normalization in the
 //! JSON written next to it.
@@ -116,13 +117,10 @@ fn layer_source(g: &mut GraphProto, arch: Arch, outs: &[String], k: usize) -> St
     }
 }
 
-/// The ONNX graph of `w`: a chain for the DNN, the fixed-width form for the DenseNet
-/// ([`dense_fixed_width`]; [`graph_concat`] is the literal one).
+/// The ONNX graph of `w` as exported: [`graph_folded`] (the same function as the literal
+/// [`graph_concat`], with fewer nodes).
 pub fn graph(w: &Weights) -> GraphProto {
-    match w.arch {
-        Arch::Dnn => graph_concat(w),
-        Arch::Densenet => dense_fixed_width(w),
-    }
+    graph_folded(w)
 }
 
 /// The literal form: each layer's input is the `Concat` of the normalized input and every
@@ -164,65 +162,42 @@ pub fn graph_concat(w: &Weights) -> GraphProto {
     g
 }
 
-/// The DenseNet without `Concat` and without separate normalization nodes: one state vector
-/// as wide as the output layer's input (12 + 5 x 30 = 162) holds the raw input and, as they
-/// are computed, the hidden layers' outputs, zeros elsewhere. Layer k reads the whole state
-/// with its weights padded by zero columns (`Gemm`), and its output, zero-padded to the
-/// state's width (`Pad`), is added into its own block (`Add`). The input normalization is
-/// folded into every layer's input-block weights and bias, the label scaling into the output
-/// layer (done in f64, rounded once to f32). The same function as [`graph_concat`]: tract
-/// splits a `Concat`-fed `Gemm` into one product per block, which with the normalization
-/// made 60 plan nodes; this form has 23, and per-node cost is what a network this small pays
-/// (BENCHMARKS.md: 33 -> 23 us per evaluation).
-pub fn dense_fixed_width(w: &Weights) -> GraphProto {
+/// The form the shaper runs: the normalization folded into the weights (done in f64,
+/// rounded once to f32), so the graph is only `Gemm` + `Relu` per hidden layer, one `Concat`
+/// per layer for the DenseNet (the state grows by each layer's output), and the output
+/// `Gemm`. For a network this small tract's cost per plan node is most of an evaluation:
+/// the DenseNet has 25 plan nodes in this form and 31 in the literal one (BENCHMARKS.md).
+pub fn graph_folded(w: &Weights) -> GraphProto {
     let folded = fold_normalization(w);
-    let width = folded.output.inputs;
     let mut g = GraphProto {
         name: format!("flatflow_{}", w.arch.name()),
         input: vec![value_info(INPUT_NAME, INPUT_DIM)],
         output: vec![value_info(OUTPUT_NAME, OUTPUT_DIM)],
         ..Default::default()
     };
-    // Pad `src` (cols wide) with zeros to the state width, starting at column `at`.
-    let place = |g: &mut GraphProto, src: &str, out: &str, cols: usize, at: usize| {
-        let pads = format!("{out}_pads");
-        g.initializer.push(TensorProto {
-            name: pads.clone(),
-            dims: vec![4],
-            data_type: DataType::Int64 as i32,
-            int64_data: vec![0, at as i64, 0, (width - at - cols) as i64],
-            ..Default::default()
-        });
-        g.node.push(node("Pad", &[src, &pads], out, vec![]));
-    };
-    place(&mut g, INPUT_NAME, "s0", INPUT_DIM, 0);
-    let mut at = INPUT_DIM;
+    let mut state = INPUT_NAME.to_string();
     for (k, layer) in folded.hidden.iter().enumerate() {
-        let padded = Layer {
-            inputs: width,
-            outputs: layer.outputs,
-            w: pad_columns(layer, width),
-            b: layer.b.clone(),
-        };
-        let lin = gemm(&mut g, &padded, &format!("s{k}"), &format!("h{k}"));
+        let lin = gemm(&mut g, layer, &state, &format!("h{k}"));
         let h = format!("h{k}_relu");
         g.node.push(node("Relu", &[&lin], &h, vec![]));
-        let placed = format!("h{k}_placed");
-        place(&mut g, &h, &placed, layer.outputs, at);
-        let next = format!("s{}", k + 1);
-        g.node
-            .push(node("Add", &[&format!("s{k}"), &placed], &next, vec![]));
-        at += layer.outputs;
+        state = match w.arch {
+            Arch::Dnn => h,
+            Arch::Densenet => {
+                let next = format!("s{}", k + 1);
+                let axis = vec![int_attr("axis", 1)];
+                g.node.push(node("Concat", &[&state, &h], &next, axis));
+                next
+            }
+        };
     }
-    let last = format!("s{}", folded.hidden.len());
-    let y = gemm(&mut g, &folded.output, &last, "out");
+    let y = gemm(&mut g, &folded.output, &state, "out");
     g.node.push(node("Identity", &[&y], OUTPUT_NAME, vec![]));
     g
 }
 
-/// `w` with its normalization folded into the weights: every layer's first [`INPUT_DIM`]
-/// columns (the input block, read raw instead of normalized) and the output layer's rows
-/// (de-normalized labels). The returned norms are the identity.
+/// `w` with its normalization folded into the weights: the first [`INPUT_DIM`] columns of
+/// every layer that reads the input (the input block, read raw instead of normalized) and
+/// the output layer's rows (de-normalized labels). The returned norms are the identity.
 fn fold_normalization(w: &Weights) -> Weights {
     let (mean, std) = (&w.input_norm.mean, &w.input_norm.std);
     let fold_input = |l: &Layer| -> (Vec<f64>, Vec<f64>) {
@@ -243,15 +218,32 @@ fn fold_normalization(w: &Weights) -> Weights {
         w: wt.into_iter().map(|v| v as f32).collect(),
         b: b.into_iter().map(|v| v as f32).collect(),
     };
+    // Every DenseNet layer reads the input block (its first columns); a DNN only the first.
+    let reads_input = |k: usize| k == 0 || w.arch == Arch::Densenet;
+    let keep = |l: &Layer| {
+        (
+            l.w.iter().map(|&v| f64::from(v)).collect(),
+            l.b.iter().map(|&v| f64::from(v)).collect(),
+        )
+    };
     let hidden = w
         .hidden
         .iter()
-        .map(|l| {
-            let (wt, b) = fold_input(l);
+        .enumerate()
+        .map(|(k, l)| {
+            let (wt, b) = if reads_input(k) {
+                fold_input(l)
+            } else {
+                keep(l)
+            };
             to_layer(l, wt, b)
         })
         .collect();
-    let (mut wt, mut b) = fold_input(&w.output);
+    let (mut wt, mut b) = if reads_input(w.hidden.len()) {
+        fold_input(&w.output)
+    } else {
+        keep(&w.output)
+    };
     let o = &w.output;
     for r in 0..o.outputs {
         let (s, m) = (
@@ -274,16 +266,6 @@ fn fold_normalization(w: &Weights) -> Weights {
         input_norm: identity(INPUT_DIM),
         label_norm: identity(OUTPUT_DIM),
     }
-}
-
-/// `layer`'s `outputs x inputs` weights widened to `width` columns with zeros.
-fn pad_columns(layer: &Layer, width: usize) -> Vec<f32> {
-    let mut out = vec![0f32; layer.outputs * width];
-    for r in 0..layer.outputs {
-        out[r * width..r * width + layer.inputs]
-            .copy_from_slice(&layer.w[r * layer.inputs..(r + 1) * layer.inputs]);
-    }
-    out
 }
 
 /// The encoded ONNX model of `w`; `metadata` goes into the model's metadata properties.
@@ -350,8 +332,7 @@ impl OnnxNet {
         let typed = model.clone().into_typed().map_err(&err)?;
         check_io(&typed)
             .map_err(|reason| LearnError::Onnx(format!("{}: {reason}", path.display())))?;
-        let plan = typed
-            .into_optimized()
+        let plan = codegen(typed)
             .map_err(&err)?
             .into_runnable()
             .map_err(&err)?;
@@ -387,11 +368,11 @@ impl OnnxNet {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::hash_map::Entry::Vacant(v) => {
                 let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
-                let plan = (*self.model)
+                let typed = (*self.model)
                     .clone()
                     .with_input_fact(0, fact)?
-                    .into_optimized()?
-                    .into_runnable()?;
+                    .into_typed()?;
+                let plan = codegen(typed)?.into_runnable()?;
                 v.insert(plan.spawn()?)
             }
         };
@@ -429,6 +410,15 @@ impl OnnxNet {
             })
             .collect())
     }
+}
+
+/// tract's code generation without its declutter pass (`into_optimized` runs both): for
+/// these graphs declutter only adds nodes, splitting every `Concat`-fed product into one
+/// product per block (`ConcatThenEinsum`): 54 plan nodes instead of 25 for the DenseNet at
+/// batch 1, twice the time per evaluation (BENCHMARKS.md).
+fn codegen(mut typed: TypedModel) -> TractResult<TypedModel> {
+    typed.optimize()?;
+    Ok(typed)
 }
 
 fn check_io(m: &TypedModel) -> Result<(), String> {

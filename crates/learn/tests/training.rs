@@ -144,13 +144,13 @@ fn a_file_that_is_not_onnx_or_has_other_shapes_is_a_load_error() {
     assert!(err.contains("output"), "{err}");
 }
 
-/// The committed DenseNet form (fixed width, normalization folded) computes what the literal
-/// `Concat` form computes, through tract, within the same tolerance.
+/// The exported form (normalization folded into the weights) computes what the literal form
+/// (separate normalization nodes) computes, through tract, for both networks; a fold applied
+/// to a layer that does not read the input (DNN layers 2-5) would break it.
 #[test]
-fn the_fixed_width_densenet_equals_the_concat_form() {
+fn the_folded_form_equals_the_literal_form() {
     use prost::Message;
     let dir = tempfile::tempdir().unwrap();
-    let out = train(&synthetic(300), &short(Arch::Densenet), &mut |_| {}).unwrap();
     let load = |name: &str, graph| {
         let model = tract_onnx::pb::ModelProto {
             ir_version: 8,
@@ -165,14 +165,17 @@ fn the_fixed_width_densenet_equals_the_concat_form() {
         std::fs::write(&path, model.encode_to_vec()).unwrap();
         OnnxNet::load(&path).unwrap()
     };
-    let literal = load("concat.onnx", onnx::graph_concat(&out.weights));
-    let fixed = load("fixed.onnx", onnx::dense_fixed_width(&out.weights));
-    let inputs: Vec<[f32; INPUT_DIM]> = out.val.iter().map(|s| s.input).collect();
-    let (a, b) = (
-        literal.predict(&inputs).unwrap(),
-        fixed.predict(&inputs).unwrap(),
-    );
-    for (x, y) in a.iter().zip(&b) {
-        assert!(close(x, y), "concat {x:?} vs fixed {y:?}");
+    for arch in [Arch::Dnn, Arch::Densenet] {
+        let out = train(&synthetic(300), &short(arch), &mut |_| {}).unwrap();
+        let literal = load("literal.onnx", onnx::graph_concat(&out.weights));
+        let folded = load("folded.onnx", onnx::graph_folded(&out.weights));
+        let inputs: Vec<[f32; INPUT_DIM]> = out.val.iter().map(|s| s.input).collect();
+        let (a, b) = (
+            literal.predict(&inputs).unwrap(),
+            folded.predict(&inputs).unwrap(),
+        );
+        for (x, y) in a.iter().zip(&b) {
+            assert!(close(x, y), "{arch:?}: literal {x:?} vs folded {y:?}");
+        }
     }
 }
