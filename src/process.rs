@@ -18,7 +18,6 @@ use flatflow_estimator::EstimatorService;
 use flatflow_logger::{LoggerService, Recorder};
 use flatflow_msgs::{topics, Hello};
 use flatflow_plant::Plant;
-use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceOptions, PUBLISHING_SERVICES};
 use flatflow_shaper::ShaperService;
 use std::collections::BTreeSet;
@@ -167,8 +166,7 @@ fn serve<B: Bus>(
         }
         ServiceKind::Reference => {
             let window = flatflow_controller::Law::from_config(cfg)?.window_len();
-            let s =
-                ReferenceService::new(bus, traj()?, 1.0 / cfg.controller.rate_hz, window, opts)?;
+            let s = crate::pipeline::reference_service(bus, cfg, traj()?, window, opts)?;
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         ServiceKind::Shaper => {

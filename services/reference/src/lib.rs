@@ -1,17 +1,22 @@
 //! Reference generator service: samples the minimum-snap trajectory into one window per
-//! control tick, clocked by the plant's `Clock`.
+//! control tick, clocked by the plant's `Clock`, one tick ahead: a window depends on its
+//! tick only, so answering clock `k` with the window of tick `k + 1` lets the shaper work
+//! on it while the plant integrates, off the path from measurement to command.
 #![deny(missing_docs)]
 
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, MAX_REF_POINTS};
-use flatflow_service::{ref_to_msg, ServiceError, ServiceOptions};
+use flatflow_service::{ref_to_msg, tick_ns, ServiceError, ServiceOptions};
 
 /// The reference service, endpoints created.
 pub struct ReferenceService<B: Bus> {
     traj: Trajectory,
     dt: f64,
     len: usize,
+    ticks: u64,
+    /// The next tick without a published window (None before the first clock).
+    next: Option<u64>,
     clock_sub: B::Sub<msg::Clock>,
     ref_pub: B::Pub<msg::ReferenceWindow>,
     report_pub: B::Pub<msg::Report>,
@@ -19,12 +24,15 @@ pub struct ReferenceService<B: Bus> {
 }
 
 impl<B: Bus> ReferenceService<B> {
-    /// `len` points per window spaced by `dt` (the controller's period).
+    /// `len` points per window spaced by `dt` (the controller's period), for a flight of
+    /// `ticks` running ticks (the plant's; windows are published ahead up to tick
+    /// `ticks - 1`, and on demand for any later tick a clock names).
     pub fn new(
         bus: &B,
         traj: Trajectory,
         dt: f64,
         len: usize,
+        ticks: u64,
         opts: ServiceOptions,
     ) -> Result<Self, ServiceError> {
         if len == 0 || len > MAX_REF_POINTS {
@@ -37,6 +45,8 @@ impl<B: Bus> ReferenceService<B> {
             traj,
             dt,
             len,
+            ticks,
+            next: None,
             clock_sub: bus.subscriber(topics::CLOCK)?,
             ref_pub: bus.publisher(topics::REFERENCE_RAW)?,
             report_pub: bus.publisher(topics::REPORT)?,
@@ -60,7 +70,9 @@ impl<B: Bus> ReferenceService<B> {
         w
     }
 
-    /// Publishes a window per running tick until the END clock. Returns windows published.
+    /// Publishes one window per running tick, in tick order, until the END clock: on clock
+    /// `k` every window not yet published up to tick `k`, and tick `k + 1` if the flight
+    /// has it. Returns windows published.
     pub fn run(mut self) -> Result<u64, ServiceError> {
         loop {
             let Some(c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
@@ -81,8 +93,30 @@ impl<B: Bus> ReferenceService<B> {
                 ))?;
                 return Ok(n);
             }
-            let w = self.window(c.tick, c.header.stamp_ns);
+            self.publish_through(&c)?;
+        }
+    }
+
+    /// Publishes the clock's window unless it went out ahead, and the next tick's (within
+    /// the flight). Starts at the first clock seen; ticks whose clocks never came get none.
+    fn publish_through(&mut self, c: &msg::Clock) -> Result<(), ServiceError> {
+        let from = self.next.map_or(c.tick, |n| n.max(c.tick));
+        let last = if c.tick + 1 < self.ticks {
+            c.tick + 1
+        } else {
+            c.tick
+        };
+        self.next = Some(last + 1);
+        for k in from..=last {
+            // The clock's own stamp for its tick; the plant's tick stamps for the others.
+            let stamp = if k == c.tick {
+                c.header.stamp_ns
+            } else {
+                tick_ns(k, 1.0 / self.dt)
+            };
+            let w = self.window(k, stamp);
             self.ref_pub.publish(w)?;
         }
+        Ok(())
     }
 }

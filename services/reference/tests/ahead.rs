@@ -1,0 +1,70 @@
+//! The reference answers clock `k` with the windows up to tick `k + 1` (within the flight),
+//! each once, in tick order, stamped like the plant's ticks.
+
+use flatflow_bus::inproc::InProcBus;
+use flatflow_bus::{Bus, Publisher, Subscriber};
+use flatflow_core::trajectory::{Trajectory, TrajectoryOptions, TrajectorySpec};
+use flatflow_msgs::{self as msg, topics, SeqStamp};
+use flatflow_reference::ReferenceService;
+use flatflow_service::ServiceOptions;
+use std::path::Path;
+use std::time::Duration;
+
+fn trajectory() -> Trajectory {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/trajectories/test-1.toml");
+    let spec = TrajectorySpec::load(&path).expect("committed trajectory");
+    Trajectory::generate(&spec, &TrajectoryOptions::default()).expect("generates")
+}
+
+fn clock(tick: u64, phase: u8) -> msg::Clock {
+    msg::Clock {
+        header: SeqStamp::at(tick * 100_000_000),
+        tick,
+        phase,
+    }
+}
+
+/// The windows published so far.
+fn drain(sub: &mut impl Subscriber<msg::ReferenceWindow>) -> Vec<msg::ReferenceWindow> {
+    let mut out = Vec::new();
+    while let Some(w) = sub.recv_timeout(Duration::from_millis(200)).unwrap() {
+        out.push(w);
+    }
+    out
+}
+
+fn ticks(windows: &[msg::ReferenceWindow]) -> Vec<(u64, u64)> {
+    windows
+        .iter()
+        .map(|w| (w.tick, w.header.stamp_ns))
+        .collect()
+}
+
+#[test]
+fn windows_go_out_one_tick_ahead_each_once_and_not_past_the_flight() {
+    let bus = InProcBus::new();
+    let mut clocks = bus.publisher(topics::CLOCK).unwrap();
+    let mut windows = bus.subscriber(topics::REFERENCE_RAW).unwrap();
+    let service =
+        ReferenceService::new(&bus, trajectory(), 0.1, 21, 3, ServiceOptions::default()).unwrap();
+    let expected = service.window(1, 100_000_000);
+    let handle = std::thread::spawn(move || service.run());
+    let stamp = |k: u64| k * 100_000_000;
+
+    clocks.publish(clock(0, msg::PHASE_RUNNING)).unwrap();
+    let first = drain(&mut windows);
+    assert_eq!(ticks(&first), [(0, stamp(0)), (1, stamp(1))]);
+    // The window sent ahead is the one its own tick's clock asks for (seq aside: the bus's).
+    let sent = msg::ReferenceWindow {
+        header: expected.header,
+        ..first[1]
+    };
+    assert!(sent == expected, "window 1 sent ahead differs");
+    clocks.publish(clock(1, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), [(2, stamp(2))]);
+    // Tick 2 is the last of a 3-tick flight: nothing goes out ahead of it.
+    clocks.publish(clock(2, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), []);
+    clocks.publish(clock(3, msg::PHASE_END)).unwrap();
+    assert_eq!(handle.join().unwrap().unwrap(), 3);
+}
