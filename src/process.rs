@@ -2,9 +2,11 @@
 //! and the end-of-run report. `flatflow service <name>` calls [`run_service`].
 //!
 //! Start-up: each service creates its endpoints, prints `READY <name>` on stdout (for a
-//! launcher), and announces itself with a `Hello` every 100 ms. The plant waits until every
-//! expected service has said hello, answers with its own `Hello` (which ends the greetings),
-//! waits `startup_grace` for subscriptions to spread through the transport, then runs.
+//! launcher), and announces itself with a `Hello` every 20 ms that lists whom it has heard
+//! from. A hello travels behind its sender's subscriptions (zenoh declares them on the same
+//! link, before any data), so once X has heard Y, X's publications reach Y. The plant (which
+//! greets too) waits until every expected service has heard every other one, sends its `go`
+//! hello (which ends the greetings), waits `startup_grace` (default 0), then runs.
 
 use crate::pipeline::bag_metadata;
 use anyhow::{anyhow, bail, Context, Result};
@@ -20,7 +22,7 @@ use flatflow_msgs::{topics, Hello};
 use flatflow_plant::Plant;
 use flatflow_service::{ServiceOptions, PUBLISHING_SERVICES};
 use flatflow_shaper::ShaperService;
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -194,14 +196,15 @@ fn plant<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions) -> Result<()> {
         Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
     let plant = Plant::for_trajectory(bus, cfg, &traj, o.service)?;
     let mut hellos = bus.subscriber(topics::HELLO)?;
-    let mut answer = bus.publisher(topics::HELLO)?;
+    let mut greet = bus.publisher(topics::HELLO)?;
     ready(ServiceKind::Plant);
-    wait_for_peers(
-        &mut hellos,
-        &o.expect,
-        o.service.timeout.max(Duration::from_secs(30)),
-    )?;
-    answer.publish(Hello::from("plant"))?;
+    let limit = o.service.timeout.max(Duration::from_secs(30));
+    let heard = wait_for_peers(&mut hellos, &mut greet, &o.expect, limit)?;
+    greet.publish(Hello {
+        heard,
+        go: 1,
+        ..Hello::from("plant")
+    })?;
     std::thread::sleep(o.startup_grace);
     plant.run()?;
     Ok(())
@@ -237,29 +240,95 @@ fn ready(kind: ServiceKind) {
     let _ = out.flush();
 }
 
-/// Waits until every expected service has said hello.
-fn wait_for_peers<S: Subscriber<Hello>>(
+/// Period of the start-up hellos.
+const HELLO_PERIOD: Duration = Duration::from_millis(20);
+
+/// Greets as the plant until every expected service (and the plant) has heard every other
+/// one; returns whom the plant has heard. Fails after `limit` naming who is missing.
+fn wait_for_peers<S: Subscriber<Hello>, P: Publisher<Hello>>(
     hellos: &mut S,
+    greet: &mut P,
     expect: &[ServiceKind],
     limit: Duration,
-) -> Result<()> {
-    let want: BTreeSet<String> = expect.iter().map(|k| k.name().to_string()).collect();
-    let mut seen: BTreeSet<String> = BTreeSet::new();
+) -> Result<u8> {
+    let bit = |k: ServiceKind| flatflow_msgs::service_bit(k.name());
+    let all = expect
+        .iter()
+        .fold(bit(ServiceKind::Plant), |m, &k| m | bit(k));
+    let mut heard = 0u8;
+    let mut theirs: BTreeMap<ServiceKind, u8> = BTreeMap::new();
     let deadline = Instant::now() + limit;
-    while !want.is_subset(&seen) {
-        let left = deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() {
-            let missing: Vec<_> = want.difference(&seen).collect();
-            bail!("plant: no hello from {missing:?} within {limit:?}; is the service running on this transport and namespace?");
+    // Whether hearing its own hellos or not, a service needs to hear all the others.
+    let covers = |mask: u8, k: ServiceKind| (mask | bit(k)) & all == all;
+    let done = |heard: u8, theirs: &BTreeMap<ServiceKind, u8>| {
+        covers(heard, ServiceKind::Plant)
+            && expect
+                .iter()
+                .all(|&k| theirs.get(&k).is_some_and(|&m| covers(m, k)))
+    };
+    while !done(heard, &theirs) {
+        if Instant::now() >= deadline {
+            bail!("plant: {} within {limit:?}; is every service running on this transport and namespace?", unheard(expect, heard, &theirs, all));
         }
-        if let Some(h) = hellos.recv_timeout(left.min(Duration::from_millis(200)))? {
-            seen.insert(h.service().to_string());
+        greet.publish(Hello {
+            heard,
+            ..Hello::from("plant")
+        })?;
+        let next = Instant::now() + HELLO_PERIOD;
+        while let Some(left) = next.checked_duration_since(Instant::now()) {
+            let Some(h) = hellos.recv_timeout(left)? else {
+                break;
+            };
+            if let Ok(k) = h.service().parse::<ServiceKind>() {
+                heard |= bit(k);
+                theirs.insert(k, h.heard);
+            }
         }
     }
-    Ok(())
+    Ok(heard)
 }
 
-/// Publishes this service's hello every 100 ms until the plant answers or it is stopped.
+/// What the handshake still lacks: services never heard, and who has not heard whom.
+fn unheard(
+    expect: &[ServiceKind],
+    heard: u8,
+    theirs: &BTreeMap<ServiceKind, u8>,
+    all: u8,
+) -> String {
+    let names = |mask: u8| -> Vec<&str> {
+        flatflow_msgs::SERVICE_NAMES
+            .into_iter()
+            .filter(|n| mask & flatflow_msgs::service_bit(n) != 0)
+            .collect()
+    };
+    let silent: Vec<&str> = expect
+        .iter()
+        .filter(|k| !theirs.contains_key(k))
+        .map(|k| k.name())
+        .collect();
+    let mut lacks: Vec<String> = expect
+        .iter()
+        .filter_map(|k| {
+            let missing = all & !flatflow_msgs::service_bit(k.name()) & !theirs.get(k)?;
+            (missing != 0).then(|| format!("{} has not heard {:?}", k.name(), names(missing)))
+        })
+        .collect();
+    let plant_missing = all & !flatflow_msgs::service_bit("plant") & !heard;
+    if plant_missing != 0 && silent.is_empty() {
+        lacks.push(format!("plant has not heard {:?}", names(plant_missing)));
+    }
+    if silent.is_empty() {
+        format!(
+            "the services do not all hear each other ({})",
+            lacks.join("; ")
+        )
+    } else {
+        format!("no hello from {silent:?}")
+    }
+}
+
+/// Publishes this service's hello, with whom it has heard from, every [`HELLO_PERIOD`]
+/// until the plant says go or the service is stopped.
 struct Greeter {
     stop: Arc<AtomicBool>,
     handle: std::thread::JoinHandle<()>,
@@ -272,16 +341,21 @@ impl Greeter {
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let handle = std::thread::spawn(move || {
+            let mut heard = 0u8;
             while !flag.load(Ordering::SeqCst) {
-                if let Err(e) = publ.publish(Hello::from(name)) {
+                let hello = Hello {
+                    heard,
+                    ..Hello::from(name)
+                };
+                if let Err(e) = publ.publish(hello) {
                     tracing::warn!("{name}: hello failed: {e}");
                     return;
                 }
-                let deadline = Instant::now() + Duration::from_millis(100);
+                let deadline = Instant::now() + HELLO_PERIOD;
                 while let Some(left) = deadline.checked_duration_since(Instant::now()) {
                     match answers.recv_timeout(left) {
-                        Ok(Some(h)) if h.service() == "plant" => return,
-                        Ok(Some(_)) => {}
+                        Ok(Some(h)) if h.service() == "plant" && h.go == 1 => return,
+                        Ok(Some(h)) => heard |= flatflow_msgs::service_bit(h.service()),
                         Ok(None) | Err(_) => break,
                     }
                 }
@@ -293,5 +367,62 @@ impl Greeter {
     fn stop(self) {
         self.stop.store(true, Ordering::SeqCst);
         let _ = self.handle.join();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flatflow_bus::inproc::InProcBus;
+
+    fn plant_waits(bus: &InProcBus, expect: &[ServiceKind], limit_ms: u64) -> Result<u8> {
+        let mut hellos = bus.subscriber(topics::HELLO)?;
+        let mut greet = bus.publisher(topics::HELLO)?;
+        wait_for_peers(
+            &mut hellos,
+            &mut greet,
+            expect,
+            Duration::from_millis(limit_ms),
+        )
+    }
+
+    #[test]
+    fn the_handshake_ends_once_everyone_has_heard_everyone() {
+        let bus = InProcBus::new();
+        let expect = [ServiceKind::Estimator, ServiceKind::Controller];
+        let greeters: Vec<Greeter> = expect
+            .iter()
+            .map(|k| Greeter::start(&bus, k.name()).unwrap())
+            .collect();
+        let heard = plant_waits(&bus, &expect, 5_000).unwrap();
+        for k in expect {
+            assert_ne!(heard & flatflow_msgs::service_bit(k.name()), 0, "{k:?}");
+        }
+        greeters.into_iter().for_each(Greeter::stop);
+    }
+
+    #[test]
+    fn a_missing_service_or_one_that_hears_nobody_is_named() {
+        let bus = InProcBus::new();
+        let expect = [ServiceKind::Estimator, ServiceKind::Controller];
+        let estimator = Greeter::start(&bus, "estimator").unwrap();
+        let err = plant_waits(&bus, &expect, 300).unwrap_err().to_string();
+        assert!(err.contains(r#"no hello from ["controller"]"#), "{err}");
+
+        // A controller that greets but never hears anyone: present, yet not ready.
+        let mut deaf = bus.publisher(topics::HELLO).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::spawn(move || {
+            while !flag.load(Ordering::SeqCst) {
+                deaf.publish(Hello::from("controller")).unwrap();
+                std::thread::sleep(HELLO_PERIOD);
+            }
+        });
+        let err = plant_waits(&bus, &expect, 300).unwrap_err().to_string();
+        assert!(err.contains("controller has not heard"), "{err}");
+        stop.store(true, Ordering::SeqCst);
+        handle.join().unwrap();
+        estimator.stop();
     }
 }

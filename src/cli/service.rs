@@ -139,11 +139,10 @@ pub struct ServiceArgs {
     /// Plant: services to wait for before the first tick [default: all five others].
     #[arg(long, value_delimiter = ',')]
     pub expect: Option<Vec<ServiceKind>>,
-    /// Plant: pause after the handshake for subscriptions to spread, ms [default: 200 on
-    /// zenoh, which propagates declarations asynchronously; 0 on iceoryx2, which attaches a
-    /// subscriber at the publisher's next send, and every hello came after its ports].
-    #[arg(long)]
-    pub startup_grace_ms: Option<u64>,
+    /// Plant: pause after the handshake before the first tick, ms. Not needed on either
+    /// transport: the handshake ends only once every service has heard every other one.
+    #[arg(long, default_value_t = 0)]
+    pub startup_grace_ms: u64,
 }
 
 /// Runs the service until the end of the run.
@@ -162,17 +161,13 @@ pub fn main(a: ServiceArgs) -> Result<()> {
             .collect()
     });
     let transport: Transport = a.bus.transport.into();
-    let grace_ms = a.startup_grace_ms.unwrap_or(match transport {
-        Transport::Zenoh => 200,
-        Transport::Iceoryx2 | Transport::Inproc => 0,
-    });
     let o = ProcessOptions {
         transport,
         zenoh: a.bus.zenoh(),
         service: a.timing.options(),
         bag: a.bag.clone(),
         expect,
-        startup_grace: Duration::from_millis(grace_ms),
+        startup_grace: Duration::from_millis(a.startup_grace_ms),
     };
     run_service(a.name, &cfg, &o, &stop).with_context(|| format!("{} service", a.name.name()))
 }

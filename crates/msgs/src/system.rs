@@ -28,7 +28,25 @@ pub fn name_str(bytes: &[u8]) -> &str {
     std::str::from_utf8(&bytes[..end]).unwrap_or("")
 }
 
-/// A service announcing itself at start-up.
+/// The services of a run, in the order of the bits of [`Hello::heard`].
+pub const SERVICE_NAMES: [&str; 6] = [
+    "logger",
+    "estimator",
+    "reference",
+    "shaper",
+    "controller",
+    "plant",
+];
+
+/// The [`Hello::heard`] bit of a service name (0 for a name not in [`SERVICE_NAMES`]).
+pub fn service_bit(name: &str) -> u8 {
+    SERVICE_NAMES
+        .iter()
+        .position(|&n| n == name)
+        .map_or(0, |i| 1 << i)
+}
+
+/// A service announcing itself at start-up, with whom it has heard from.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
@@ -38,14 +56,20 @@ pub struct Hello {
     pub header: SeqStamp,
     /// Service name.
     pub service: [u8; SERVICE_NAME_LEN],
+    /// Bit per service ([`service_bit`]) the sender has received a hello from.
+    pub heard: u8,
+    /// 1 in the plant's last hello: everyone has heard everyone, the run starts.
+    pub go: u8,
 }
 
 impl Hello {
-    /// A hello from `service`.
+    /// A hello from `service` that has heard nobody yet.
     pub fn from(service: &str) -> Self {
         Self {
             header: SeqStamp::default(),
             service: fixed_name(service),
+            heard: 0,
+            go: 0,
         }
     }
     /// The service name.
@@ -122,6 +146,9 @@ mod tests {
     #[test]
     fn names_round_trip_and_reports_list_their_topics() {
         assert_eq!(Hello::from("controller").service(), "controller");
+        assert_eq!(service_bit("logger"), 1);
+        assert_eq!(service_bit("plant"), 1 << 5);
+        assert_eq!(service_bit("stranger"), 0);
         assert_eq!(name_str(&fixed_name::<4>("toolong")), "tool");
         let r = Report::new(
             "plant",
