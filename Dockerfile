@@ -1,5 +1,6 @@
 # One image with the flatflow binary; compose.yaml runs each service from it.
-# Not built in CI (no Docker engine on the build machines); see README "Docker".
+# Not built in CI (no Docker engine on the build machines; tests/compose.rs runs the services
+# of compose.yaml without containers); see README "Docker".
 FROM rust:1-bookworm AS build
 WORKDIR /src
 COPY . .

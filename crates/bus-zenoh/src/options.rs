@@ -4,6 +4,9 @@ use crate::backend;
 use flatflow_bus::BusError;
 use serde_json::json;
 
+/// How long a client waits for its router to accept the connection, ms.
+pub const CLIENT_CONNECT_TIMEOUT_MS: u64 = 10_000;
+
 /// Role of the session in the zenoh network.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Mode {
@@ -37,7 +40,8 @@ pub struct ZenohOptions {
     /// Peer or client; default peer.
     pub mode: Mode,
     /// Endpoints to connect to, e.g. `tcp/127.0.0.1:7447`; default none. A peer keeps
-    /// retrying in the background; a client fails to open when none is reachable.
+    /// retrying in the background; a client retries for [`CLIENT_CONNECT_TIMEOUT_MS`], then
+    /// fails to open.
     pub connect: Vec<String>,
     /// Endpoints to listen on; empty keeps zenoh's default (peer: `tcp/[::]:0`, a free port
     /// on every interface; client: none).
@@ -76,6 +80,18 @@ impl ZenohOptions {
             "scouting/multicast/enabled",
             json!(self.multicast_scouting),
         )?;
+        if self.mode == Mode::Client {
+            // zenoh's client tries its router once; a container started with its router
+            // (compose starts dependents without waiting for readiness) waits for it instead.
+            set(
+                &mut config,
+                "connect/timeout_ms",
+                json!(CLIENT_CONNECT_TIMEOUT_MS),
+            )?;
+            let retry =
+                json!({"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2});
+            set(&mut config, "connect/retry", retry)?;
+        }
         Ok(config)
     }
 }
@@ -117,6 +133,7 @@ mod tests {
             "[\"tcp/127.0.0.1:7448\"]"
         );
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "true");
+        assert_eq!(c.get_json("connect/timeout_ms").unwrap(), "10000");
     }
 
     #[test]

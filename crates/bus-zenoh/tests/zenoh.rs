@@ -169,6 +169,30 @@ fn two_sessions_client_connects_to_peer() {
     lock_step_across(&a, &b);
 }
 
+/// A client started before its router waits for it (compose starts containers in dependency
+/// order without waiting for readiness).
+#[test]
+fn a_client_started_first_waits_for_its_router() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let namespace = namespace();
+    let client = ZenohOptions {
+        mode: Mode::Client,
+        connect: vec![endpoint.clone()],
+        namespace: namespace.clone(),
+        ..Default::default()
+    };
+    let b = std::thread::spawn(move || ZenohBus::open(&client));
+    std::thread::sleep(Duration::from_millis(500));
+    let a = ZenohBus::open(&ZenohOptions {
+        listen: vec![endpoint],
+        namespace,
+        ..Default::default()
+    })
+    .expect("listening session");
+    let b = b.join().unwrap().expect("the client waited for its router");
+    lock_step_across(&a, &b);
+}
+
 #[test]
 fn burst_across_sessions_arrives_whole() {
     let (a, b) = two_sessions(Mode::Peer);
