@@ -1,4 +1,4 @@
-# Start-up handshake: every service (the plant too) announces itself every 20 ms after creating
+# Start-up handshake: every service (the plant too) announces itself every 5 ms after creating
 # its endpoints. heard: bit i set once the sender has received a hello from SERVICE_NAMES[i]
 # (logger, estimator, reference, shaper, controller, plant): on every transport a hello comes
 # after its sender's subscriptions, so the sender's publications now reach that service.

@@ -81,10 +81,15 @@ pub fn run_processes(
     let started = Instant::now();
     let mut children: Vec<Running> = Vec::new();
     let result = (|| {
-        // The logger first (it listens for zenoh and must record from the first message),
-        // then the others all at once: they start in parallel and the plant waits for their
-        // hellos before the first tick anyway.
-        let (first, rest) = ServiceKind::ALL.split_at(1);
+        // On zenoh the logger first: it listens, the others connect to it. Then (on
+        // iceoryx2, everyone at once) the rest in parallel: the plant's handshake holds the
+        // first tick until every service hears every other, the logger included.
+        let split = if o.transport == Transport::Zenoh {
+            1
+        } else {
+            0
+        };
+        let (first, rest) = ServiceKind::ALL.split_at(split);
         for group in [first, rest] {
             let start = children.len();
             for &kind in group {
@@ -252,9 +257,12 @@ fn supervise(children: &mut [Running], interrupted: &AtomicBool, timeout: Durati
                 bail!("the plant finished but {left:?} did not end within {timeout:?}");
             }
         }
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(SUPERVISE_PERIOD);
     }
 }
+
+/// How often the launcher looks at its children (a run ends at most this late).
+const SUPERVISE_PERIOD: Duration = Duration::from_millis(5);
 
 fn failure(r: &Running, status: ExitStatus) -> anyhow::Error {
     anyhow!(

@@ -2,7 +2,7 @@
 //! and the end-of-run report. `flatflow service <name>` calls [`run_service`].
 //!
 //! Start-up: each service creates its endpoints, prints `READY <name>` on stdout (for a
-//! launcher), and announces itself with a `Hello` every 20 ms that lists whom it has heard
+//! launcher), and announces itself with a `Hello` every 5 ms that lists whom it has heard
 //! from. A hello travels behind its sender's subscriptions (zenoh declares them on the same
 //! link, before any data), so once X has heard Y, X's publications reach Y. The plant (which
 //! greets too) waits until every expected service has heard every other one, sends its `go`
@@ -200,6 +200,9 @@ fn plant<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions) -> Result<()> {
     ready(ServiceKind::Plant);
     let limit = o.service.timeout.max(Duration::from_secs(30));
     let heard = wait_for_peers(&mut hellos, &mut greet, &o.expect, limit)?;
+    // Nobody reads hellos during the run: a late greeter (a restarted service) must not fill
+    // this queue and, on a blocking transport, stall the plant.
+    drop(hellos);
     greet.publish(Hello {
         heard,
         go: 1,
@@ -241,7 +244,12 @@ fn ready(kind: ServiceKind) {
 }
 
 /// Period of the start-up hellos.
-const HELLO_PERIOD: Duration = Duration::from_millis(20);
+const HELLO_PERIOD: Duration = Duration::from_millis(5);
+/// A greeter that has not seen the plant's go this long (a service started after the run
+/// began) slows down to [`LATE_HELLO_PERIOD`].
+const HELLO_FAST_FOR: Duration = Duration::from_secs(1);
+/// Period of a late greeter's hellos.
+const LATE_HELLO_PERIOD: Duration = Duration::from_millis(100);
 
 /// Greets as the plant until every expected service (and the plant) has heard every other
 /// one; returns whom the plant has heard. Fails after `limit` naming who is missing.
@@ -266,19 +274,21 @@ fn wait_for_peers<S: Subscriber<Hello>, P: Publisher<Hello>>(
                 .iter()
                 .all(|&k| theirs.get(&k).is_some_and(|&m| covers(m, k)))
     };
+    let mut next_greeting = Instant::now();
     while !done(heard, &theirs) {
-        if Instant::now() >= deadline {
+        let now = Instant::now();
+        if now >= deadline {
             bail!("plant: {} within {limit:?}; is every service running on this transport and namespace?", unheard(expect, heard, &theirs, all));
         }
-        greet.publish(Hello {
-            heard,
-            ..Hello::from("plant")
-        })?;
-        let next = Instant::now() + HELLO_PERIOD;
-        while let Some(left) = next.checked_duration_since(Instant::now()) {
-            let Some(h) = hellos.recv_timeout(left)? else {
-                break;
-            };
+        if now >= next_greeting {
+            greet.publish(Hello {
+                heard,
+                ..Hello::from("plant")
+            })?;
+            next_greeting = now + HELLO_PERIOD;
+        }
+        let wait = next_greeting.saturating_duration_since(Instant::now());
+        if let Some(h) = hellos.recv_timeout(wait)? {
             if let Ok(k) = h.service().parse::<ServiceKind>() {
                 heard |= bit(k);
                 theirs.insert(k, h.heard);
@@ -327,8 +337,8 @@ fn unheard(
     }
 }
 
-/// Publishes this service's hello, with whom it has heard from, every [`HELLO_PERIOD`]
-/// until the plant says go or the service is stopped.
+/// Publishes this service's hello, with whom it has heard from, every [`HELLO_PERIOD`] and
+/// whenever it hears someone new, until the plant says go or the service is stopped.
 struct Greeter {
     stop: Arc<AtomicBool>,
     handle: std::thread::JoinHandle<()>,
@@ -342,6 +352,7 @@ impl Greeter {
         let flag = stop.clone();
         let handle = std::thread::spawn(move || {
             let mut heard = 0u8;
+            let started = Instant::now();
             while !flag.load(Ordering::SeqCst) {
                 let hello = Hello {
                     heard,
@@ -351,11 +362,23 @@ impl Greeter {
                     tracing::warn!("{name}: hello failed: {e}");
                     return;
                 }
-                let deadline = Instant::now() + HELLO_PERIOD;
+                // Until the next period, or at once when someone new was heard.
+                let period = if started.elapsed() < HELLO_FAST_FOR {
+                    HELLO_PERIOD
+                } else {
+                    LATE_HELLO_PERIOD
+                };
+                let deadline = Instant::now() + period;
                 while let Some(left) = deadline.checked_duration_since(Instant::now()) {
                     match answers.recv_timeout(left) {
                         Ok(Some(h)) if h.service() == "plant" && h.go == 1 => return,
-                        Ok(Some(h)) => heard |= flatflow_msgs::service_bit(h.service()),
+                        Ok(Some(h)) => {
+                            let before = heard;
+                            heard |= flatflow_msgs::service_bit(h.service());
+                            if heard != before {
+                                break;
+                            }
+                        }
                         Ok(None) | Err(_) => break,
                     }
                 }

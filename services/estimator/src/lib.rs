@@ -51,7 +51,8 @@ impl<B: Bus> EstimatorService<B> {
     pub fn run(mut self) -> Result<EstimatorStats, ServiceError> {
         let mut end_stamp = None;
         let mut silent = Duration::ZERO;
-        let poll = Duration::from_millis(20);
+        // Short: after the last measurement the END clock is noticed at the next poll.
+        let poll = Duration::from_millis(5);
         loop {
             while let Some(c) = self.clock_sub.try_recv()? {
                 if c.phase == msg::PHASE_END {

@@ -147,7 +147,8 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
                     .publish(msg::Report::new("shaper", stamp, &counts))?;
                 return Ok(n);
             }
-            let poll = std::time::Duration::from_millis(20).min(self.opts.timeout);
+            // Short: after the last window the END clock is noticed at the next poll.
+            let poll = std::time::Duration::from_millis(5).min(self.opts.timeout);
             let Some(raw) = self.raw_sub.recv_timeout(poll)? else {
                 silent += poll;
                 if silent >= self.opts.timeout {
