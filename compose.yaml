@@ -1,6 +1,7 @@
 # The pipeline as containers, one service each, over zenoh. Docker networks carry no
-# multicast, so nothing relies on scouting: the logger container listens on tcp/7447 and
-# every other service is a zenoh client connecting to it.
+# multicast, so nothing relies on scouting: the `router` container is a zenoh router
+# (`flatflow router`) listening on tcp/7447, and every service, the logger included, is a
+# zenoh client connecting to it. The router keeps running after the flight: Ctrl-C ends it.
 #
 #   docker compose run --rm config        # writes /shared/run.toml (FMPC on test-1)
 #   docker compose up                     # flies it; the bag lands in ./bags/compose.mcap
@@ -23,12 +24,11 @@ services:
   router:
     image: flatflow:latest
     build: .
-    # A zenoh peer that only listens: every service connects to it and routes through it.
-    command: ["service", "logger", "--transport", "zenoh", "--listen", "tcp/0.0.0.0:7447",
+    command: ["router", "--listen", "tcp/0.0.0.0:7447"]
+  logger:
+    <<: *service
+    command: ["service", "logger", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447",
               "--config", "/shared/run.toml", "--bag", "/flatflow/bags/compose.mcap"]
-    volumes:
-      - ./bags:/flatflow/bags
-      - shared:/shared
   config:
     <<: *service
     profiles: ["setup"]
@@ -48,7 +48,7 @@ services:
     command: ["service", "controller", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
   plant:
     <<: *service
-    depends_on: [router, estimator, reference, shaper, controller]
+    depends_on: [router, logger, estimator, reference, shaper, controller]
     command: ["service", "plant", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
 
 volumes:

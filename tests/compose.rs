@@ -1,8 +1,9 @@
-//! compose.yaml without containers: each of its services started as a process with the
-//! file's own command line (its host names, ports and volume paths mapped onto this host),
-//! the run configuration written by its `config` service, in its start order. The bag must
-//! equal the in-process run of that configuration. What this cannot show: the image build
-//! and Docker's network (there is no Docker engine on the build machines).
+//! compose.yaml without containers: its zenoh router and each of its services started as a
+//! process with the file's own command line (its host names, ports and volume paths mapped
+//! onto this host), the run configuration written by its `config` service, in its start
+//! order. The bag must equal the in-process run of that configuration. What this cannot
+//! show: the image build and Docker's network (there is no Docker engine on the build
+//! machines).
 
 mod common;
 
@@ -40,13 +41,13 @@ fn mapped(arg: &str, endpoint: &str, config: &Path, bag: &Path) -> String {
 }
 
 fn start(argv: &[String], namespace: &str) -> Child {
-    let c = Command::new(env!("CARGO_BIN_EXE_flatflow"))
-        .args(argv)
+    let mut c = Command::new(env!("CARGO_BIN_EXE_flatflow"));
+    c.args(argv);
+    if argv[0] == "service" {
         // One host runs many tests at once; compose runs one flight per network.
-        .args(["--namespace", namespace])
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("service starts");
+        c.args(["--namespace", namespace]);
+    }
+    let c = c.stdout(Stdio::piped()).spawn().expect("service starts");
     ready(c, &argv[..2].join(" "))
 }
 
@@ -77,7 +78,7 @@ fn the_compose_services_fly_the_in_process_flight() {
     assert!(status.success(), "{script}");
     let cfg = RunConfig::from_toml(&std::fs::read_to_string(&config).unwrap(), "run.toml").unwrap();
 
-    // The plant depends on the four others; the router (the logger) comes first.
+    // The router first, then what the plant depends on, then the plant.
     let plant_deps = strings(&services["plant"]["depends_on"], "plant depends_on");
     let order: Vec<&str> = ["router"]
         .into_iter()
@@ -89,7 +90,7 @@ fn the_compose_services_fly_the_in_process_flight() {
         )
         .chain(["plant"])
         .collect();
-    assert_eq!(order.len(), 6, "{order:?}");
+    assert_eq!(order.len(), 7, "{order:?}");
     let namespace = format!("compose{}", std::process::id());
     let mut children: Vec<Child> = order
         .iter()
@@ -101,9 +102,21 @@ fn the_compose_services_fly_the_in_process_flight() {
             start(&argv, &namespace)
         })
         .collect();
+    let mut router = children.remove(0);
     for c in children.iter_mut().rev() {
         assert!(c.wait().unwrap().success());
     }
+    // The router keeps running after the flight (compose: until Ctrl-C); SIGTERM ends it.
+    let pid = router.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    assert!(
+        router.wait().unwrap().success(),
+        "the router ends cleanly on SIGTERM"
+    );
 
     let reference = bag_in(&dir, "inproc.mcap");
     run_inproc(&cfg, &reference, ServiceOptions::default()).unwrap();

@@ -1,7 +1,8 @@
 //! Across machines: two hosts with their own addresses (network namespaces joined by a veth
-//! pair, made by this test), the vehicle side (plant, logger) on one and the ground station
-//! (estimator, reference, shaper, controller) on the other, over zenoh. The bag must equal
-//! the one-host in-process bag message for message.
+//! pair, made by this test), the vehicle side (a zenoh router, plant, logger) on one and the
+//! ground station (estimator, reference, shaper, controller) on the other; every service is
+//! a zenoh client of the router. The bag must equal the one-host in-process bag message for
+//! message.
 
 mod common;
 
@@ -80,6 +81,17 @@ impl Hosts {
             .expect("ip netns exec");
         ready(c, &format!("{name} on {host}"))
     }
+
+    /// `flatflow router --listen endpoint` on `host`.
+    fn start_router(&self, host: &str, endpoint: &str) -> Child {
+        let c = Command::new("ip")
+            .args(["netns", "exec", host, env!("CARGO_BIN_EXE_flatflow")])
+            .args(["router", "--listen", endpoint])
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("ip netns exec");
+        ready(c, &format!("router on {host}"))
+    }
 }
 
 impl Drop for Hosts {
@@ -101,12 +113,13 @@ fn two_hosts_over_zenoh_give_the_one_host_bag() {
     let bag = bag_in(&dir, "two-hosts.mcap");
     let hosts = Hosts::new();
     let endpoint = format!("tcp/{}:7447", hosts.addr_a);
-    let connect = ["--connect", endpoint.as_str()];
+    let mut router = hosts.start_router(&hosts.a, &endpoint);
+    let connect = ["--mode", "client", "--connect", endpoint.as_str()];
     let mut children = vec![hosts.start(
         &hosts.a,
         "logger",
         &config,
-        &["--listen", &endpoint, "--bag", bag.to_str().unwrap()],
+        &[&connect[..], &["--bag", bag.to_str().unwrap()]].concat(),
     )];
     for name in ["estimator", "reference", "shaper", "controller"] {
         children.push(hosts.start(&hosts.b, name, &config, &connect));
@@ -115,5 +128,7 @@ fn two_hosts_over_zenoh_give_the_one_host_bag() {
     for c in children.iter_mut().rev() {
         assert!(c.wait().unwrap().success());
     }
+    let _ = router.kill();
+    let _ = router.wait();
     assert_same_bags(&reference, &bag, "one host vs two");
 }

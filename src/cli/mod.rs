@@ -6,6 +6,7 @@ mod experiment;
 mod identify;
 mod replay;
 mod resim;
+mod router;
 mod run;
 mod service;
 mod study;
@@ -41,6 +42,8 @@ enum Command {
     Trajectory(trajectory::TrajectoryCommand),
     /// Run one service as its own process (what `run --transport` starts for you).
     Service(service::ServiceArgs),
+    /// A zenoh router: the meeting point of services on several machines or containers.
+    Router(router::RouterArgs),
     /// Print the run configuration `run` would use (the file `service --config` reads).
     Config(run::RunArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh.
@@ -64,6 +67,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Identify(a) => identify::main(a),
         Command::Trajectory(c) => trajectory::main(c),
         Command::Service(a) => service::main(a),
+        Command::Router(a) => router::main(a),
         Command::Collect(a) => collect::main(a),
         Command::Train(a) => train::main(a),
         Command::Config(a) => run::print_config(a),

@@ -15,6 +15,9 @@ pub enum Mode {
     Peer,
     /// Talks only through the router (or peer) it connects to (several machines).
     Client,
+    /// Routes between the clients and peers that connect to it (`flatflow router`): the
+    /// meeting point of several machines or containers; carries no service.
+    Router,
 }
 
 impl Mode {
@@ -23,6 +26,7 @@ impl Mode {
         match self {
             Mode::Peer => "peer",
             Mode::Client => "client",
+            Mode::Router => "router",
         }
     }
 }
@@ -33,8 +37,9 @@ impl Mode {
 ///   (`tcp/127.0.0.1:7447`) and the others connect to it. Gossip scouting (zenoh's default,
 ///   over the links already open) then lets the peers find each other; no multicast needed.
 /// - Several machines or containers: every service in [`Mode::Client`] with `connect` set to
-///   a zenoh router (`zenohd`, `tcp/<router-host>:7447`). Docker networks carry no UDP
-///   multicast, which is why multicast scouting is off by default.
+///   a zenoh router (`flatflow router --listen tcp/0.0.0.0:7447`, or `zenohd`), or to a
+///   peer that listens. Docker networks carry no UDP multicast, which is why multicast
+///   scouting is off by default.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ZenohOptions {
     /// Peer or client; default peer.
