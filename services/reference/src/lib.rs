@@ -71,7 +71,7 @@ impl<B: Bus> ReferenceService<B> {
     }
 
     /// Publishes one window per running tick, in tick order, until the END clock: on clock
-    /// `k` every window not yet published up to tick `k`, and tick `k + 1` if the flight
+    /// `k` the window of tick `k` unless it went out ahead, and tick `k + 1` if the flight
     /// has it. Returns windows published.
     pub fn run(mut self) -> Result<u64, ServiceError> {
         loop {
@@ -106,7 +106,8 @@ impl<B: Bus> ReferenceService<B> {
         } else {
             c.tick
         };
-        self.next = Some(last + 1);
+        // Never backwards: a stale or repeated clock publishes nothing twice.
+        self.next = Some(from.max(last + 1));
         for k in from..=last {
             // The clock's own stamp for its tick; the plant's tick stamps for the others.
             let stamp = if k == c.tick {

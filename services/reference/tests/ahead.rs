@@ -62,7 +62,10 @@ fn windows_go_out_one_tick_ahead_each_once_and_not_past_the_flight() {
     assert!(sent == expected, "window 1 sent ahead differs");
     clocks.publish(clock(1, msg::PHASE_RUNNING)).unwrap();
     assert_eq!(ticks(&drain(&mut windows)), [(2, stamp(2))]);
-    // Tick 2 is the last of a 3-tick flight: nothing goes out ahead of it.
+    // A stale clock publishes nothing, and the next one repeats no window.
+    clocks.publish(clock(0, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), []);
+    // Tick 2 (its window already out) is the last of a 3-tick flight: nothing goes out.
     clocks.publish(clock(2, msg::PHASE_RUNNING)).unwrap();
     assert_eq!(ticks(&drain(&mut windows)), []);
     clocks.publish(clock(3, msg::PHASE_END)).unwrap();
