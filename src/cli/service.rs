@@ -145,6 +145,22 @@ pub struct ServiceArgs {
     pub startup_grace_ms: u64,
 }
 
+/// zenoh's runtimes in lock-step: all of them (rx, tx, ...) on one worker thread, unless
+/// `ZENOH_RUNTIME` says otherwise. A hop then wakes one zenoh thread on each side instead of
+/// handing a message from one runtime's thread to another's: the 314 s flight ran at a median
+/// 145x instead of 131x (BENCHMARKS.md). Not in real time: there a consumer can fall behind,
+/// and a receive callback blocked on its full queue would then stall the same process's sends
+/// too; in lock-step every queue holds about one tick of messages, far below its depth.
+const ONE_ZENOH_THREAD: &str =
+    "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx), app: (handover: rx))";
+
+fn one_zenoh_thread() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        // Before zenoh reads it (at its first session) and before this process has threads.
+        std::env::set_var("ZENOH_RUNTIME", ONE_ZENOH_THREAD);
+    }
+}
+
 /// Runs the service until the end of the run.
 pub fn main(a: ServiceArgs) -> Result<()> {
     let text = std::fs::read_to_string(&a.config)
@@ -161,10 +177,14 @@ pub fn main(a: ServiceArgs) -> Result<()> {
             .collect()
     });
     let transport: Transport = a.bus.transport.into();
+    let service = a.timing.options();
+    if transport == Transport::Zenoh && service.realtime.is_none() {
+        one_zenoh_thread();
+    }
     let o = ProcessOptions {
         transport,
         zenoh: a.bus.zenoh(),
-        service: a.timing.options(),
+        service,
         bag: a.bag.clone(),
         expect,
         startup_grace: Duration::from_millis(a.startup_grace_ms),
