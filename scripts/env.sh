@@ -5,3 +5,16 @@ export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 if ! command -v cargo >/dev/null 2>&1 && [ -x "${HOME:-/root}/.cargo/bin/cargo" ]; then
   export PATH="${HOME:-/root}/.cargo/bin:$PATH"
 fi
+# Cargo does not rebuild a workspace crate when only the checkout's path changed (its sources
+# look older than the artifacts), so `env!("CARGO_MANIFEST_DIR")` would still point into the
+# checkout that built them: seen when CI's clone and a working copy share the target
+# directory. When the last checkout to use it was another one, touch our sources once.
+flatflow_here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd -P)"
+flatflow_stamp="$CARGO_TARGET_DIR/.flatflow-checkout"
+if [ "$(cat "$flatflow_stamp" 2>/dev/null)" != "$flatflow_here" ]; then
+  find "$flatflow_here/crates" "$flatflow_here/services" "$flatflow_here/src" \
+    "$flatflow_here/tests" -name '*.rs' -exec touch {} +
+  mkdir -p "$CARGO_TARGET_DIR"
+  printf '%s\n' "$flatflow_here" >"$flatflow_stamp"
+fi
+unset flatflow_here flatflow_stamp
