@@ -62,7 +62,7 @@ pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<R
     let controller = ControllerService::new(&bus, cfg, opts)?;
     let window = controller.window_len();
     let plant = Plant::for_trajectory(&bus, cfg, &traj, opts)?;
-    let reference = reference_service(&bus, cfg, traj, window, opts)?;
+    let reference = ReferenceService::for_trajectory(&bus, cfg, traj, window, opts)?;
     let shaper = ShaperService::new(
         &bus,
         flatflow_shaper::build(cfg.shaper, cfg.shaper_model.as_deref())?,
@@ -133,17 +133,4 @@ fn first_error(
         (_, Some(e)) => Err(anyhow!("{e}")),
         (Err(e), None) => Err(e.into()),
     }
-}
-
-/// The reference generator of a flight along `traj`: windows of `window` points at the
-/// control period, published ahead up to the plant's last running tick.
-pub(crate) fn reference_service<B: Bus>(
-    bus: &B,
-    cfg: &RunConfig,
-    traj: Trajectory,
-    window: usize,
-    opts: ServiceOptions,
-) -> Result<ReferenceService<B>, ServiceError> {
-    let ticks = flatflow_plant::run_ticks(cfg, traj.duration_s());
-    ReferenceService::new(bus, traj, 1.0 / cfg.controller.rate_hz, window, ticks, opts)
 }

@@ -20,6 +20,7 @@ use flatflow_estimator::EstimatorService;
 use flatflow_logger::{LoggerService, Recorder};
 use flatflow_msgs::{topics, Hello};
 use flatflow_plant::Plant;
+use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceOptions, PUBLISHING_SERVICES};
 use flatflow_shaper::ShaperService;
 use std::collections::BTreeMap;
@@ -79,6 +80,11 @@ impl ServiceKind {
         Self::Controller,
         Self::Plant,
     ];
+
+    /// Its bit in [`Hello::heard`].
+    pub fn bit(self) -> u8 {
+        flatflow_msgs::service_bit(self.name())
+    }
 
     /// Its name.
     pub fn name(self) -> &'static str {
@@ -168,7 +174,7 @@ fn serve<B: Bus>(
         }
         ServiceKind::Reference => {
             let window = flatflow_controller::Law::from_config(cfg)?.window_len();
-            let s = crate::pipeline::reference_service(bus, cfg, traj()?, window, opts)?;
+            let s = ReferenceService::for_trajectory(bus, cfg, traj()?, window, opts)?;
             Box::new(move || s.run().map(drop).map_err(Into::into))
         }
         ServiceKind::Shaper => {
@@ -259,15 +265,14 @@ fn wait_for_peers<S: Subscriber<Hello>, P: Publisher<Hello>>(
     expect: &[ServiceKind],
     limit: Duration,
 ) -> Result<u8> {
-    let bit = |k: ServiceKind| flatflow_msgs::service_bit(k.name());
     let all = expect
         .iter()
-        .fold(bit(ServiceKind::Plant), |m, &k| m | bit(k));
+        .fold(ServiceKind::Plant.bit(), |m, &k| m | k.bit());
     let mut heard = 0u8;
     let mut theirs: BTreeMap<ServiceKind, u8> = BTreeMap::new();
     let deadline = Instant::now() + limit;
     // Whether hearing its own hellos or not, a service needs to hear all the others.
-    let covers = |mask: u8, k: ServiceKind| (mask | bit(k)) & all == all;
+    let covers = |mask: u8, k: ServiceKind| (mask | k.bit()) & all == all;
     let done = |heard: u8, theirs: &BTreeMap<ServiceKind, u8>| {
         covers(heard, ServiceKind::Plant)
             && expect
@@ -290,7 +295,7 @@ fn wait_for_peers<S: Subscriber<Hello>, P: Publisher<Hello>>(
         let wait = next_greeting.saturating_duration_since(Instant::now());
         if let Some(h) = hellos.recv_timeout(wait)? {
             if let Ok(k) = h.service().parse::<ServiceKind>() {
-                heard |= bit(k);
+                heard |= k.bit();
                 theirs.insert(k, h.heard);
             }
         }
@@ -319,11 +324,11 @@ fn unheard(
     let mut lacks: Vec<String> = expect
         .iter()
         .filter_map(|k| {
-            let missing = all & !flatflow_msgs::service_bit(k.name()) & !theirs.get(k)?;
+            let missing = all & !k.bit() & !theirs.get(k)?;
             (missing != 0).then(|| format!("{} has not heard {:?}", k.name(), names(missing)))
         })
         .collect();
-    let plant_missing = all & !flatflow_msgs::service_bit("plant") & !heard;
+    let plant_missing = all & !ServiceKind::Plant.bit() & !heard;
     if plant_missing != 0 && silent.is_empty() {
         lacks.push(format!("plant has not heard {:?}", names(plant_missing)));
     }
@@ -410,6 +415,17 @@ mod tests {
     }
 
     #[test]
+    fn every_service_has_a_bit_of_its_own() {
+        let bits: Vec<u8> = ServiceKind::ALL.iter().map(|k| k.bit()).collect();
+        assert!(bits.iter().all(|&b| b != 0), "{bits:?}");
+        assert_eq!(
+            bits.iter().fold(0, |m, b| m | b).count_ones(),
+            6,
+            "{bits:?}"
+        );
+    }
+
+    #[test]
     fn the_handshake_ends_once_everyone_has_heard_everyone() {
         let bus = InProcBus::new();
         let expect = [ServiceKind::Estimator, ServiceKind::Controller];
@@ -419,7 +435,7 @@ mod tests {
             .collect();
         let heard = plant_waits(&bus, &expect, 5_000).unwrap();
         for k in expect {
-            assert_ne!(heard & flatflow_msgs::service_bit(k.name()), 0, "{k:?}");
+            assert_ne!(heard & k.bit(), 0, "{k:?}");
         }
         greeters.into_iter().for_each(Greeter::stop);
     }

@@ -15,6 +15,7 @@ use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::EstimatorService;
 use flatflow_msgs::topics::*;
 use flatflow_plant::Plant;
+use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceError, ServiceOptions};
 use flatflow_shaper::{PassThrough, ShaperService};
 use serde::Serialize;
@@ -144,7 +145,7 @@ fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
         }
         ServiceKind::Reference => {
             let window = flatflow_controller::Law::from_config(cfg)?.window_len();
-            let s = crate::pipeline::reference_service(bus, cfg, traj()?, window, opts)?;
+            let s = ReferenceService::for_trajectory(bus, cfg, traj()?, window, opts)?;
             Box::new(move || s.run().map(drop))
         }
         ServiceKind::Shaper => {

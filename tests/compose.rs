@@ -122,8 +122,3 @@ fn the_compose_services_fly_the_in_process_flight() {
     run_inproc(&cfg, &reference, ServiceOptions::default()).unwrap();
     assert_same_bags(&reference, &bag, "in-process vs compose services");
 }
-
-fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
-}

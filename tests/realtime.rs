@@ -55,14 +55,6 @@ impl Services {
     }
 }
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 fn failsafe_flags(bag: &Path) -> Vec<(u64, u8)> {
     let bag = Bag::open(bag).unwrap();
     bag.decode(&topics::REALTIME)

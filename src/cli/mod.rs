@@ -13,8 +13,10 @@ mod study;
 mod train;
 mod trajectory;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, OnceLock};
 
 /// Flatness-based MPC for a simulated quadcopter, as a pipeline of services recorded to MCAP.
 #[derive(Debug, Parser)]
@@ -56,6 +58,19 @@ enum Command {
     Train(train::TrainArgs),
     /// The experiment grid under several conditions (wind, perturbed vehicles) with a summary.
     Study(study::StudyArgs),
+}
+
+/// One SIGTERM/SIGINT flag for the process, registered once however many flights it runs.
+pub(crate) fn interrupt_flag() -> Result<Arc<AtomicBool>> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    if let Some(f) = FLAG.get() {
+        return Ok(f.clone());
+    }
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, flag.clone()).context("installing the signal handler")?;
+    }
+    Ok(FLAG.get_or_init(|| flag).clone())
 }
 
 /// Dispatches a parsed command line.

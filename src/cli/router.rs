@@ -5,8 +5,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use flatflow_bus_zenoh::{Mode, ZenohBus, ZenohOptions};
 use std::io::Write;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Arguments of `flatflow router`.
@@ -22,10 +21,7 @@ pub struct RouterArgs {
 
 /// Routes until SIGTERM or Ctrl-C.
 pub fn main(a: RouterArgs) -> Result<()> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
-    }
+    let stop = super::interrupt_flag()?;
     let options = ZenohOptions {
         mode: Mode::Router,
         connect: a.connect,

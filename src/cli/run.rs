@@ -13,8 +13,7 @@ use flatflow_core::trajectory::TrajectoryOptions;
 use flatflow_service::ServiceOptions;
 use std::path::Path;
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, OnceLock};
+
 use std::time::Duration;
 
 /// Controller choice on the command line.
@@ -235,7 +234,7 @@ pub fn fly(
     if transport == TransportArg::Inproc {
         return Ok(run_inproc(cfg, bag, flight.service_options())?.wall_s);
     }
-    let interrupted = interrupt_flag()?;
+    let interrupted = super::interrupt_flag()?;
     let o = LaunchOptions {
         transport: transport.into(),
         service: flight.service_options(),
@@ -244,19 +243,6 @@ pub fn fly(
         exe: None,
     };
     Ok(run_processes(cfg, bag, &o, interrupted)?.wall_s)
-}
-
-/// One SIGTERM/SIGINT flag for the process, registered once however many flights it runs.
-fn interrupt_flag() -> Result<Arc<AtomicBool>> {
-    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
-    if let Some(f) = FLAG.get() {
-        return Ok(f.clone());
-    }
-    let flag = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, flag.clone()).context("installing the signal handler")?;
-    }
-    Ok(FLAG.get_or_init(|| flag).clone())
 }
 
 /// What is printed about a flight.

@@ -8,8 +8,6 @@ use flatflow_bus_zenoh::{Mode, ZenohOptions};
 use flatflow_core::config::RunConfig;
 use flatflow_service::{Realtime, ServiceOptions};
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
-use std::sync::Arc;
 use std::time::Duration;
 
 /// Transport on the command line.
@@ -166,10 +164,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     let text = std::fs::read_to_string(&a.config)
         .with_context(|| format!("cannot read {}", a.config.display()))?;
     let cfg = RunConfig::from_toml(&text, &a.config.display().to_string())?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
-        signal_hook::flag::register(sig, stop.clone()).context("installing the signal handler")?;
-    }
+    let stop = super::interrupt_flag()?;
     let expect = a.expect.clone().unwrap_or_else(|| {
         ServiceKind::ALL
             .into_iter()

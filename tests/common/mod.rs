@@ -35,6 +35,12 @@ pub fn ready(mut c: std::process::Child, what: &str) -> std::process::Child {
     c
 }
 
+/// A free TCP port on the loopback (for a zenoh endpoint).
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");
+    l.local_addr().expect("its address").port()
+}
+
 /// A fresh temporary directory.
 pub fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")

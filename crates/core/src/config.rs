@@ -155,6 +155,13 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
+    /// Number of control ticks of a flight along a trajectory of `trajectory_s`: the
+    /// trajectory plus the settle time. The plant runs that many; the reference sends
+    /// windows ahead up to the last of them.
+    pub fn run_ticks(&self, trajectory_s: f64) -> u64 {
+        ((trajectory_s + self.settle_s) * self.controller.rate_hz).ceil() as u64
+    }
+
     /// Checks every part.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.vehicle.validate()?;

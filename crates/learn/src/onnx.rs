@@ -117,12 +117,6 @@ fn layer_source(g: &mut GraphProto, arch: Arch, outs: &[String], k: usize) -> St
     }
 }
 
-/// The ONNX graph of `w` as exported: [`graph_folded`] (the same function as the literal
-/// [`graph_concat`], with fewer nodes).
-pub fn graph(w: &Weights) -> GraphProto {
-    graph_folded(w)
-}
-
 /// The literal form: each layer's input is the `Concat` of the normalized input and every
 /// earlier layer's output (the DNN: just the last output).
 pub fn graph_concat(w: &Weights) -> GraphProto {
@@ -287,7 +281,7 @@ pub fn export(w: &Weights, metadata: &[(&str, String)]) -> Vec<u8> {
         producer_name: "flatflow".into(),
         producer_version: env!("CARGO_PKG_VERSION").into(),
         doc_string: "learned reference shaper (FMPC + DNN/DenseNet)".into(),
-        graph: Some(graph(w)),
+        graph: Some(graph_folded(w)),
         metadata_props: props,
         ..Default::default()
     };

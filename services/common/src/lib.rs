@@ -12,6 +12,11 @@ use std::time::Duration;
 pub const PUBLISHING_SERVICES: [&str; 5] =
     ["plant", "estimator", "reference", "shaper", "controller"];
 
+/// How long a service that must also watch for the END clock waits for its main input
+/// before looking again (estimator, shaper): after the last input, the END is noticed this
+/// late at most.
+pub const END_POLL: Duration = Duration::from_millis(5);
+
 /// Settings every service takes besides the run configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServiceOptions {

@@ -6,7 +6,7 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::dynamics::Measured;
 use flatflow_core::estimator::{Estimator, EstimatorTuning};
 use flatflow_msgs::{self as msg, topics, Message};
-use flatflow_service::{flat_to_msg, ServiceError, ServiceOptions};
+use flatflow_service::{flat_to_msg, ServiceError, ServiceOptions, END_POLL};
 use std::time::Duration;
 
 /// What the estimator did.
@@ -51,8 +51,7 @@ impl<B: Bus> EstimatorService<B> {
     pub fn run(mut self) -> Result<EstimatorStats, ServiceError> {
         let mut end_stamp = None;
         let mut silent = Duration::ZERO;
-        // Short: after the last measurement the END clock is noticed at the next poll.
-        let poll = Duration::from_millis(5);
+        let poll = END_POLL;
         loop {
             while let Some(c) = self.clock_sub.try_recv()? {
                 if c.phase == msg::PHASE_END {

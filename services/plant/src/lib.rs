@@ -44,14 +44,9 @@ pub struct Plant<B: Bus> {
     stats: PlantStats,
 }
 
-/// Number of control ticks of a run: the trajectory plus the settle time.
-pub fn run_ticks(cfg: &RunConfig, trajectory_s: f64) -> u64 {
-    ((trajectory_s + cfg.settle_s) * cfg.controller.rate_hz).ceil() as u64
-}
-
 impl<B: Bus> Plant<B> {
     /// The plant of a flight along `traj`: hovering at its start, running for the
-    /// trajectory plus the settle time ([`run_ticks`]).
+    /// trajectory plus the settle time ([`RunConfig::run_ticks`]).
     pub fn for_trajectory(
         bus: &B,
         cfg: &RunConfig,
@@ -59,7 +54,7 @@ impl<B: Bus> Plant<B> {
         opts: ServiceOptions,
     ) -> Result<Self, ServiceError> {
         let start = traj.sample(0.0);
-        let n_ticks = run_ticks(cfg, traj.duration_s());
+        let n_ticks = cfg.run_ticks(traj.duration_s());
         Self::new(bus, cfg, (start.pos, start.yaw), n_ticks, opts)
     }
 

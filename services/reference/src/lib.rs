@@ -5,6 +5,7 @@
 #![deny(missing_docs)]
 
 use flatflow_bus::{Bus, Publisher, Subscriber};
+use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, MAX_REF_POINTS};
 use flatflow_service::{ref_to_msg, tick_ns, ServiceError, ServiceOptions};
@@ -52,6 +53,19 @@ impl<B: Bus> ReferenceService<B> {
             report_pub: bus.publisher(topics::REPORT)?,
             opts,
         })
+    }
+
+    /// The reference of a flight along `traj` under `cfg`: windows of `len` points at the
+    /// control period, sent ahead up to the plant's last tick ([`RunConfig::run_ticks`]).
+    pub fn for_trajectory(
+        bus: &B,
+        cfg: &RunConfig,
+        traj: Trajectory,
+        len: usize,
+        opts: ServiceOptions,
+    ) -> Result<Self, ServiceError> {
+        let ticks = cfg.run_ticks(traj.duration_s());
+        Self::new(bus, traj, 1.0 / cfg.controller.rate_hz, len, ticks, opts)
     }
 
     /// The window of tick `tick` at `stamp_ns`.

@@ -10,7 +10,7 @@ pub use learned::{average_overlapping, LearnedShaper, Predictor, MAX_OFFSET_M};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::ShaperKind;
 use flatflow_msgs::{self as msg, topics};
-use flatflow_service::{ServiceError, ServiceOptions};
+use flatflow_service::{ServiceError, ServiceOptions, END_POLL};
 use std::path::{Path, PathBuf};
 
 /// A reference shaper: turns the raw window into the one the controller follows.
@@ -147,8 +147,7 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
                     .publish(msg::Report::new("shaper", stamp, &counts))?;
                 return Ok(n);
             }
-            // Short: after the last window the END clock is noticed at the next poll.
-            let poll = std::time::Duration::from_millis(5).min(self.opts.timeout);
+            let poll = END_POLL.min(self.opts.timeout);
             let Some(raw) = self.raw_sub.recv_timeout(poll)? else {
                 silent += poll;
                 if silent >= self.opts.timeout {
