@@ -361,12 +361,7 @@ impl OnnxNet {
         let state = match cache.entry(n) {
             std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::hash_map::Entry::Vacant(v) => {
-                let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
-                let typed = (*self.model)
-                    .clone()
-                    .with_input_fact(0, fact)?
-                    .into_typed()?;
-                let plan = codegen(typed)?.into_runnable()?;
+                let plan = plan_for_batch(&self.model, n)?.into_runnable()?;
                 v.insert(plan.spawn()?)
             }
         };
@@ -413,6 +408,13 @@ impl OnnxNet {
 fn codegen(mut typed: TypedModel) -> TractResult<TypedModel> {
     typed.optimize()?;
     Ok(typed)
+}
+
+/// The optimized model the shaper runs for batches of `n` rows (every dimension known, code
+/// generated without declutter); `examples/plan_nodes.rs` lists its nodes.
+pub fn plan_for_batch(model: &InferenceModel, n: usize) -> TractResult<TypedModel> {
+    let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
+    codegen(model.clone().with_input_fact(0, fact)?.into_typed()?)
 }
 
 fn check_io(m: &TypedModel) -> Result<(), String> {
