@@ -1,55 +1,123 @@
-# The pipeline as containers, one service each, over zenoh. Docker networks carry no
-# multicast, so nothing relies on scouting: the `router` container is a zenoh router
-# (`flatflow router`) listening on tcp/7447, and every service, the logger included, is a
-# zenoh client connecting to it. The router keeps running after the flight: Ctrl-C ends it.
+# flatflow as containers, one service each: `docker compose up` (or `docker-compose up`) flies
+# one flight and returns when it is over, with exit status 0 only if the flight and its bag
+# are complete; the bag lands in ./bags/${FLATFLOW_BAG:-compose}.mcap, owned like ./bags.
 #
-#   docker compose run --rm config        # writes /shared/run.toml (FMPC on test-1)
-#   docker compose up                     # flies it; the bag lands in ./bags/compose.mcap
+# Images: `docker compose build` on a machine with a registry; `scripts/images` on one
+# without (it builds the binary on the host and the image from the same Dockerfile).
 #
-# Swap a service without touching the others, e.g. the PD controller or a learned shaper:
-#   FLATFLOW_CONTROLLER=pd docker compose run --rm config && docker compose up
-#   FLATFLOW_SHAPER=densenet docker compose run --rm config && docker compose up
-# iceoryx2 across containers would need /dev/shm and /tmp/iceoryx2 shared (ipc: host);
-# zenoh is the transport here.
+# One variable per choice (README "Run it with Docker"):
+#   FLATFLOW_CONTROLLER=fmpc|pd   FLATFLOW_SHAPER=none|dnn|densenet   FLATFLOW_CONSTRAINED=true
+#   FLATFLOW_TRAJECTORY=1|2|3     FLATFLOW_SEED=N                     FLATFLOW_REALTIME=true
+#   FLATFLOW_TRANSPORT=zenoh|iceoryx2 (iceoryx2: zero copy between the containers of one host)
+#   FLATFLOW_BAG=name (without .mcap)
+#
+# Layout: two networks, as on a real vehicle. `vehicle` holds what flies (plant, estimator),
+# `ground` the rest; the zenoh router (`flatflow router`) is the only container on both, and
+# every service is a zenoh client of it (Docker networks carry no multicast: no scouting).
+# Every service shares the logger's IPC namespace (/dev/shm) and the `iceoryx2` volume
+# (/tmp/iceoryx2): unused over zenoh, what iceoryx2 needs across containers.
+#
+# Order: `setup` writes the run file into the `setup` volume and exits; the services start
+# once it has succeeded; the plant once the others run (its start-up handshake then waits
+# until everyone hears everyone); `report` prints the RMS table once logger and plant have
+# succeeded. The router leaves when the last service's liveliness token is gone.
+x-env: &env
+  FLATFLOW_TRANSPORT: ${FLATFLOW_TRANSPORT:-zenoh}
+  FLATFLOW_REALTIME: ${FLATFLOW_REALTIME:-false}
+  RUST_LOG: ${RUST_LOG:-warn}
+
 x-service: &service
   image: flatflow:latest
   build: .
+  environment: *env
+  ipc: "service:logger"
   volumes:
-    - ./bags:/flatflow/bags
-    - shared:/shared
-  depends_on: [router]
-  command: ["--help"]
+    - setup:/setup:ro
+    - iceoryx2:/tmp/iceoryx2
+  depends_on: &after-setup
+    setup: {condition: service_completed_successfully}
+    router: {condition: service_started}
+    logger: {condition: service_started}
+  networks: [ground]
 
 services:
+  setup:
+    image: flatflow:latest
+    build: .
+    network_mode: none
+    environment:
+      FLATFLOW_CONTROLLER: ${FLATFLOW_CONTROLLER:-fmpc}
+      FLATFLOW_SHAPER: ${FLATFLOW_SHAPER:-none}
+      FLATFLOW_CONSTRAINED: ${FLATFLOW_CONSTRAINED:-false}
+      FLATFLOW_TRAJECTORY: ${FLATFLOW_TRAJECTORY:-1}
+      FLATFLOW_SEED: ${FLATFLOW_SEED:-1}
+    volumes: [setup:/setup]
+    command: ["config", "--out", "/setup/run.toml"]
+
   router:
     image: flatflow:latest
     build: .
-    command: ["router", "--listen", "tcp/0.0.0.0:7447"]
+    environment: *env
+    networks: [vehicle, ground]
+    command: ["router", "--listen", "tcp/0.0.0.0:7447", "--until-idle"]
+
   logger:
     <<: *service
-    command: ["service", "logger", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447",
-              "--config", "/shared/run.toml", "--bag", "/flatflow/bags/compose.mcap"]
-  config:
-    <<: *service
-    profiles: ["setup"]
-    entrypoint: ["sh", "-c"]
-    command: ["flatflow config --controller ${FLATFLOW_CONTROLLER:-fmpc} --shaper ${FLATFLOW_SHAPER:-none} --trajectory ${FLATFLOW_TRAJECTORY:-1} > /shared/run.toml"]
+    ipc: shareable
+    shm_size: 256m
+    depends_on:
+      setup: {condition: service_completed_successfully}
+      router: {condition: service_started}
+    volumes:
+      - setup:/setup:ro
+      - iceoryx2:/tmp/iceoryx2
+      - ./bags:/flatflow/bags
+    command: ["service", "logger", "--mode", "client", "--connect", "tcp/router:7447",
+              "--config", "/setup/run.toml", "--bag", "/flatflow/bags/${FLATFLOW_BAG:-compose}.mcap",
+              "--match-dir-owner"]
+
   estimator:
     <<: *service
-    command: ["service", "estimator", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
+    networks: [vehicle]
+    command: ["service", "estimator", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+
   reference:
     <<: *service
-    command: ["service", "reference", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
+    command: ["service", "reference", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+
   shaper:
     <<: *service
-    command: ["service", "shaper", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
+    command: ["service", "shaper", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+
   controller:
     <<: *service
-    command: ["service", "controller", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
+    command: ["service", "controller", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+
   plant:
     <<: *service
-    depends_on: [router, logger, estimator, reference, shaper, controller]
-    command: ["service", "plant", "--transport", "zenoh", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/shared/run.toml"]
+    networks: [vehicle]
+    depends_on:
+      <<: *after-setup
+      estimator: {condition: service_started}
+      reference: {condition: service_started}
+      shaper: {condition: service_started}
+      controller: {condition: service_started}
+    command: ["service", "plant", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+
+  report:
+    image: flatflow:latest
+    build: .
+    network_mode: none
+    depends_on:
+      logger: {condition: service_completed_successfully}
+      plant: {condition: service_completed_successfully}
+    volumes: ["./bags:/flatflow/bags:ro"]
+    command: ["analyze", "/flatflow/bags/${FLATFLOW_BAG:-compose}.mcap"]
+
+networks:
+  vehicle:
+  ground:
 
 volumes:
-  shared:
+  setup:
+  iceoryx2:

@@ -47,7 +47,7 @@ enum Command {
     /// A zenoh router: the meeting point of services on several machines or containers.
     Router(router::RouterArgs),
     /// Print the run configuration `run` would use (the file `service --config` reads).
-    Config(run::RunArgs),
+    Config(run::ConfigArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh.
     Replay(replay::ReplayArgs),
     /// Re-run one service on a bag's recorded inputs and compare its outputs.

@@ -9,7 +9,7 @@ use flatflow_bag::Bag;
 use flatflow_bus::Bus;
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_bus_zenoh::ZenohBus;
-use flatflow_msgs::topics;
+use flatflow_msgs::{decode, topics, Report};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -27,6 +27,10 @@ pub struct ReplayArgs {
     /// Only these topics [default: every recorded pipeline topic].
     #[arg(long, value_delimiter = ',')]
     pub topics: Vec<String>,
+    /// Only the end-of-run reports of these services (a player standing in for the plant
+    /// replays the plant's report, not the others') [default: every recorded report].
+    #[arg(long, value_delimiter = ',')]
+    pub reports_from: Vec<String>,
     /// Wait this long after creating the publishers, for subscribers to attach, ms.
     #[arg(long, default_value_t = 500)]
     pub startup_ms: u64,
@@ -63,7 +67,17 @@ fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs) -> Result<usize> {
     let wanted = |t: &str| {
         topics::info(t).is_some() && (a.topics.is_empty() || a.topics.iter().any(|w| w == t))
     };
-    let mut msgs: Vec<_> = bag.messages.iter().filter(|m| wanted(&m.topic)).collect();
+    let reported_by_wanted = |m: &flatflow_bag::RawMessage| {
+        m.topic != topics::REPORT.name
+            || a.reports_from.is_empty()
+            || decode::<Report>(&m.data)
+                .is_ok_and(|r| a.reports_from.iter().any(|s| s == r.service()))
+    };
+    let mut msgs: Vec<_> = bag
+        .messages
+        .iter()
+        .filter(|m| wanted(&m.topic) && reported_by_wanted(m))
+        .collect();
     msgs.sort_by_key(|m| m.log_time_ns);
     let t0 = msgs
         .first()

@@ -1,12 +1,16 @@
 //! `flatflow router`: a zenoh session in router mode and nothing else, the meeting point of
 //! services on several machines or containers (what `zenohd` would be, without installing it).
 
+use super::service::TransportArg;
 use anyhow::{Context, Result};
 use clap::Args;
 use flatflow_bus_zenoh::{Mode, ZenohBus, ZenohOptions};
 use std::io::Write;
 use std::sync::atomic::Ordering;
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// How long the router stays up once the last service has left (`--until-idle`).
+const IDLE_GRACE: Duration = Duration::from_secs(1);
 
 /// Arguments of `flatflow router`.
 #[derive(Debug, Args)]
@@ -17,10 +21,23 @@ pub struct RouterArgs {
     /// Other routers to connect to; repeatable.
     #[arg(long)]
     pub connect: Vec<String>,
+    /// Exit once services have connected and every one of them has left (their liveliness
+    /// tokens are gone for a second): what a compose flight needs to end on its own.
+    #[arg(long)]
+    pub until_idle: bool,
+    /// The flight's transport: with anything but zenoh there is nothing to route and the
+    /// router exits at once (compose.yaml passes FLATFLOW_TRANSPORT).
+    #[arg(long, value_enum, env = "FLATFLOW_TRANSPORT", default_value_t = TransportArg::Zenoh)]
+    pub transport: TransportArg,
 }
 
-/// Routes until SIGTERM or Ctrl-C.
+/// Routes until SIGTERM or Ctrl-C (or, with `--until-idle`, until the services have left).
 pub fn main(a: RouterArgs) -> Result<()> {
+    if a.transport != TransportArg::Zenoh {
+        let transport = format!("{:?}", a.transport).to_lowercase();
+        println!("router: the flight runs over {transport}; nothing to route");
+        return Ok(());
+    }
     let stop = super::interrupt_flag()?;
     let options = ZenohOptions {
         mode: Mode::Router,
@@ -28,15 +45,28 @@ pub fn main(a: RouterArgs) -> Result<()> {
         listen: a.listen.clone(),
         ..Default::default()
     };
-    let _router = ZenohBus::open(&options).context("opening the zenoh router")?;
+    let router = ZenohBus::open(&options).context("opening the zenoh router")?;
+    let mut watch = router.watch_alive().context("watching the services")?;
     tracing::info!(listen = ?a.listen, "zenoh router up");
     // A launcher or test reads this line, as it does a service's.
     let mut out = std::io::stdout().lock();
     writeln!(out, "READY router")?;
     out.flush()?;
     drop(out);
+    let (mut seen_any, mut idle_since) = (false, None::<Instant>);
     while !stop.load(Ordering::SeqCst) {
         std::thread::sleep(Duration::from_millis(50));
+        let alive = watch.update();
+        if !alive.is_empty() {
+            seen_any = true;
+            idle_since = None;
+        } else if a.until_idle && seen_any {
+            let since = *idle_since.get_or_insert_with(Instant::now);
+            if since.elapsed() >= IDLE_GRACE {
+                println!("router: every service has left; exiting");
+                break;
+            }
+        }
     }
     Ok(())
 }

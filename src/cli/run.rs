@@ -129,13 +129,13 @@ fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
     /// Controller.
-    #[arg(long, value_enum, default_value_t = ControllerArg::Fmpc)]
+    #[arg(long, value_enum, env = "FLATFLOW_CONTROLLER", default_value_t = ControllerArg::Fmpc)]
     pub controller: ControllerArg,
     /// Input limits in the FMPC (beyond the paper).
-    #[arg(long)]
+    #[arg(long, env = "FLATFLOW_CONSTRAINED")]
     pub constrained: bool,
     /// Test trajectory number (1, 2, 3), a name in CONFIG/trajectories (train-1) or a file.
-    #[arg(long, default_value = "1")]
+    #[arg(long, env = "FLATFLOW_TRAJECTORY", default_value = "1")]
     pub trajectory: String,
     /// Loops of a closed trajectory [default: the file's].
     #[arg(long)]
@@ -147,10 +147,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 1.0)]
     pub time_scale: f64,
     /// Reference shaper.
-    #[arg(long, value_enum, default_value_t = ShaperArg::None)]
+    #[arg(long, value_enum, env = "FLATFLOW_SHAPER", default_value_t = ShaperArg::None)]
     pub shaper: ShaperArg,
     /// Noise and gust seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, env = "FLATFLOW_SEED", default_value_t = 1)]
     pub seed: u64,
     /// How the services talk: separate processes over iceoryx2 (one host) or zenoh, or
     /// threads of this process (inproc).
@@ -185,9 +185,27 @@ pub fn config_of(a: &RunArgs) -> Result<RunConfig> {
     build(&choice)
 }
 
-/// `flatflow config`: prints the run configuration (what `service --config` reads).
-pub fn print_config(a: RunArgs) -> Result<()> {
-    print!("{}", config_of(&a)?.to_toml());
+/// `flatflow config`.
+#[derive(Debug, Clone, Args)]
+pub struct ConfigArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Write the run file here instead of printing it (compose's setup service).
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+/// `flatflow config`: prints or writes the run configuration (what `service --config` reads).
+pub fn print_config(a: ConfigArgs) -> Result<()> {
+    let toml = config_of(&a.run)?.to_toml();
+    match &a.out {
+        None => print!("{toml}"),
+        Some(path) => {
+            std::fs::write(path, toml)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            println!("run configuration written to {}", path.display());
+        }
+    }
     Ok(())
 }
 

@@ -7,7 +7,7 @@ use flatflow::process::{run_service, ProcessOptions, ServiceKind, Transport};
 use flatflow_bus_zenoh::{Mode, ZenohOptions};
 use flatflow_core::config::RunConfig;
 use flatflow_service::{Realtime, ServiceOptions};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// Transport on the command line.
@@ -44,7 +44,7 @@ pub enum ModeArg {
 #[derive(Debug, Clone, Args)]
 pub struct BusArgs {
     /// Transport.
-    #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
+    #[arg(long, value_enum, env = "FLATFLOW_TRANSPORT", default_value_t = TransportArg::Iceoryx2)]
     pub transport: TransportArg,
     /// Namespace: every service of one run must use the same.
     #[arg(long, default_value = "default")]
@@ -64,7 +64,7 @@ pub struct BusArgs {
 }
 
 impl BusArgs {
-    /// The zenoh options these arguments describe.
+    /// The zenoh options these arguments describe (no liveliness token).
     pub fn zenoh(&self) -> ZenohOptions {
         ZenohOptions {
             mode: match self.mode {
@@ -75,6 +75,7 @@ impl BusArgs {
             listen: self.listen.clone(),
             multicast_scouting: self.multicast_scouting,
             namespace: self.namespace.clone(),
+            alive_as: None,
         }
     }
 }
@@ -87,13 +88,13 @@ pub struct TimingArgs {
     pub timeout: f64,
     /// Real-time mode: the plant follows the wall clock and never waits for a command; it
     /// holds hover when commands stop and resumes when they return.
-    #[arg(long)]
+    #[arg(long, env = "FLATFLOW_REALTIME")]
     pub realtime: bool,
     /// Real time: simulated seconds per wall second.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, env = "FLATFLOW_SPEED", default_value_t = 1.0)]
     pub speed: f64,
     /// Real time: hold hover once the newest command is this many ticks old.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, env = "FLATFLOW_MAX_COMMAND_AGE", default_value_t = 3)]
     pub max_command_age: u32,
 }
 
@@ -134,6 +135,10 @@ pub struct ServiceArgs {
     /// Logger: the bag to write.
     #[arg(long, value_name = "FILE")]
     pub bag: Option<PathBuf>,
+    /// Logger: give the bag the owner and group of the directory it is written in (a
+    /// container runs as root; the bag then belongs to whoever owns the mounted ./bags).
+    #[arg(long)]
+    pub match_dir_owner: bool,
     /// Plant: services to wait for before the first tick [default: all five others].
     #[arg(long, value_delimiter = ',')]
     pub expect: Option<Vec<ServiceKind>>,
@@ -178,11 +183,38 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     }
     let o = ProcessOptions {
         transport,
-        zenoh: a.bus.zenoh(),
+        zenoh: ZenohOptions {
+            alive_as: Some(a.name.name().to_string()),
+            ..a.bus.zenoh()
+        },
         service,
         bag: a.bag.clone(),
         expect,
         startup_grace: Duration::from_millis(a.startup_grace_ms),
     };
+    if let (true, Some(bag)) = (a.match_dir_owner, &a.bag) {
+        own_like_dir(bag)?;
+    }
     run_service(a.name, &cfg, &o, &stop).with_context(|| format!("{} service", a.name.name()))
+}
+
+/// Creates `file` empty with its directory's owner and group; the logger's later
+/// `File::create` truncates it and keeps them, so even a cut bag has that owner.
+fn own_like_dir(file: &Path) -> Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let dir = match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let meta = std::fs::metadata(dir).with_context(|| format!("cannot read {}", dir.display()))?;
+    std::fs::File::create(file).with_context(|| format!("cannot create {}", file.display()))?;
+    std::os::unix::fs::chown(file, Some(meta.uid()), Some(meta.gid())).with_context(|| {
+        format!(
+            "cannot give {} the owner of {} (uid {}, gid {})",
+            file.display(),
+            dir.display(),
+            meta.uid(),
+            meta.gid()
+        )
+    })
 }

@@ -40,9 +40,11 @@
 //! own tokio runtime internally; do not call into this crate from inside an async runtime.
 #![deny(missing_docs)]
 
+mod alive;
 mod options;
 mod ports;
 
+pub use alive::AliveWatch;
 pub use options::{Mode, ZenohOptions};
 pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
 
@@ -59,6 +61,7 @@ use flatflow_bus::Subscriber;
 pub struct ZenohBus {
     session: Session,
     prefix: Arc<str>,
+    _alive: Option<Arc<zenoh::liveliness::LivelinessToken>>,
 }
 
 pub(crate) fn backend(what: String) -> BusError {
@@ -76,10 +79,23 @@ impl ZenohBus {
         let session = zenoh::open(config)
             .wait()
             .map_err(|e| backend(format!("open: {e}")))?;
+        let alive = match &options.alive_as {
+            Some(name) => Some(Arc::new(alive::declare(
+                &session,
+                alive::token_key(&prefix, name),
+            )?)),
+            None => None,
+        };
         Ok(Self {
             session,
             prefix: prefix.into(),
+            _alive: alive,
         })
+    }
+
+    /// Watches the liveliness tokens of every namespace's services.
+    pub fn watch_alive(&self) -> Result<AliveWatch, BusError> {
+        AliveWatch::new(&self.session)
     }
 
     /// The zenoh session (for raw puts, diagnostics).

@@ -55,6 +55,10 @@ pub struct ZenohOptions {
     pub multicast_scouting: bool,
     /// Namespace of the key expressions (`flatflow/<namespace>/...`); default `default`.
     pub namespace: String,
+    /// Declare the liveliness token `flatflow/<namespace>/alive/<name>` for the session's
+    /// life, so that a router (`flatflow router --until-idle`) or a tool sees which services
+    /// are connected; default none.
+    pub alive_as: Option<String>,
 }
 
 impl Default for ZenohOptions {
@@ -65,6 +69,7 @@ impl Default for ZenohOptions {
             listen: Vec::new(),
             multicast_scouting: false,
             namespace: "default".into(),
+            alive_as: None,
         }
     }
 }
@@ -126,6 +131,7 @@ mod tests {
             listen: vec!["tcp/127.0.0.1:7448".into()],
             multicast_scouting: true,
             namespace: "x".into(),
+            alive_as: None,
         };
         let c = options.to_config().unwrap();
         assert_eq!(c.get_json("mode").unwrap(), "\"client\"");

@@ -1,13 +1,20 @@
 //! The logger on the bus: one raw subscriber over every recorded topic feeding a [`Recorder`],
 //! and the end-of-run rule: the bag is finished once every expected service has reported what
-//! it published and all of it has been recorded (or when told to stop).
+//! it published and all of it has been recorded, when every expected service has reported
+//! and nothing more has arrived for [`SHORTFALL_WAIT`] (messages lost on the way: the bag is
+//! finished with its shortfalls), or when told to stop.
 
 use crate::{Recorder, RecorderError, RecorderStats};
 use flatflow_bus::{Bus, BusError, RawSubscriber};
 use flatflow_msgs::{decode, topics, Report};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
+
+/// Once every expected service has reported, how long the logger waits for a message still
+/// missing before it finishes the bag without it (a link cut in real time loses messages;
+/// in lock-step nothing is lost and the wait ends as soon as the last one is recorded).
+pub const SHORTFALL_WAIT: Duration = Duration::from_secs(2);
 
 /// How long the logger naps when its queue is empty before it blocks for the next message.
 const NAP: Duration = Duration::from_millis(1);
@@ -79,6 +86,7 @@ impl<B: Bus> LoggerService<B> {
         expected: &[&str],
         stop: &AtomicBool,
     ) -> Result<LoggerOutcome, LoggerError> {
+        let mut last_message = Instant::now();
         loop {
             let stopping = stop.load(Ordering::SeqCst);
             let wait = if stopping {
@@ -105,12 +113,16 @@ impl<B: Bus> LoggerService<B> {
                         }
                     }
                     self.recorder.record(sample.topic, &sample.bytes)?;
+                    last_message = Instant::now();
                 }
                 None if stopping => return self.finish(expected),
                 None => {}
             }
             let all_reported = expected.iter().all(|s| self.reports.contains_key(*s));
-            if all_reported && self.outcome_so_far(expected).complete() {
+            if all_reported
+                && (self.outcome_so_far(expected).complete()
+                    || last_message.elapsed() >= SHORTFALL_WAIT)
+            {
                 return self.finish(expected);
             }
         }

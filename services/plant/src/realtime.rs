@@ -17,6 +17,12 @@ struct Commands {
 impl<B: Bus> Plant<B> {
     pub(crate) fn run_realtime(mut self, rt: Realtime) -> Result<PlantStats, ServiceError> {
         let start = Instant::now();
+        // The wall-clock anchor of tick 0, for whoever lines up outside events with ticks
+        // (the container fault drills read it from the plant's log).
+        let unix_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        tracing::info!("real-time flight starts: tick 0 at unix time {unix_s:.3} s");
         let wall =
             |stamp_ns: u64| start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / rt.speed);
         let mut cmds = Commands {
@@ -24,6 +30,7 @@ impl<B: Bus> Plant<B> {
             received_at: None,
         };
         let mut index = 0u64;
+        let mut gaps = Gaps::default();
         for tick in 0..self.n_ticks {
             let tick_wall = wall(index * self.meas_ns);
             let jitter = sleep_until(tick_wall);
@@ -48,9 +55,14 @@ impl<B: Bus> Plant<B> {
                 }
                 index += 1;
             }
-            self.publish_realtime(tick, &cmds, published, jitter, rt)?;
+            if self.publish_realtime(tick, &cmds, published, jitter, rt)? {
+                gaps.add(tick);
+            }
             self.stats.ticks += 1;
         }
+        // The plant's own account of its failsafe, whatever reached the logger (a cut link
+        // loses /plant/realtime records too; the container fault drills read this line).
+        tracing::info!("real-time flight over: failsafe gaps (first-last tick): {gaps}");
         self.finish(index)
     }
 
@@ -84,7 +96,7 @@ impl<B: Bus> Plant<B> {
         published: Instant,
         jitter: Duration,
         rt: Realtime,
-    ) -> Result<(), ServiceError> {
+    ) -> Result<bool, ServiceError> {
         let age = cmds.newest.map_or(u64::MAX, |(t, _)| tick - t);
         let failsafe = age > u64::from(rt.max_command_age_ticks);
         if failsafe {
@@ -107,7 +119,45 @@ impl<B: Bus> Plant<B> {
         if let Some(p) = self.rt_pub.as_mut() {
             p.publish(diag)?;
         }
-        Ok(())
+        Ok(failsafe)
+    }
+}
+
+/// Runs of consecutive failsafe ticks, as (first, last).
+#[derive(Debug, Default)]
+struct Gaps(Vec<(u64, u64)>);
+
+impl Gaps {
+    fn add(&mut self, tick: u64) {
+        match self.0.last_mut() {
+            Some((_, last)) if *last + 1 == tick => *last = tick,
+            _ => self.0.push((tick, tick)),
+        }
+    }
+}
+
+impl std::fmt::Display for Gaps {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.is_empty() {
+            return write!(f, "none");
+        }
+        let runs: Vec<String> = self.0.iter().map(|(a, b)| format!("{a}-{b}")).collect();
+        write!(f, "{}", runs.join(", "))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Gaps;
+
+    #[test]
+    fn failsafe_ticks_are_told_as_runs() {
+        let mut g = Gaps::default();
+        assert_eq!(g.to_string(), "none");
+        for t in [4, 5, 6, 9, 11, 12] {
+            g.add(t);
+        }
+        assert_eq!(g.to_string(), "4-6, 9-9, 11-12");
     }
 }
 

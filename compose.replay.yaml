@@ -1,0 +1,19 @@
+# Override example: a bag player stands in for the plant, nothing else changes. The plant's
+# topics (and the end-of-run reports) of a recorded bag are replayed over the router; the
+# estimator, reference, shaper and controller answer them as they would the live plant, and
+# the logger records a new bag, equal message for message to the replayed one (every service
+# is a function of its inputs).
+#
+#   docker compose up                                                   # records bags/compose.mcap
+#   FLATFLOW_REPLAY=compose FLATFLOW_BAG=replayed \
+#     docker compose -f compose.yaml -f compose.replay.yaml up          # -> bags/replayed.mcap
+services:
+  plant:
+    volumes:
+      - setup:/setup:ro
+      - iceoryx2:/tmp/iceoryx2
+      - ./bags:/flatflow/bags:ro
+    command: ["replay", "/flatflow/bags/${FLATFLOW_REPLAY:-compose}.mcap", "--speed", "5",
+              "--mode", "client", "--connect", "tcp/router:7447", "--startup-ms", "3000",
+              "--topics", "/plant/measurement,/plant/true_state,/plant/clock,/system/report",
+              "--reports-from", "plant"]

@@ -1,0 +1,413 @@
+//! Fault drills in real time with real containers, on compose.yaml's default flight (FMPC on
+//! test trajectory 1, 176 ticks of 100 ms): the controller killed and restarted, cut off
+//! its network for 2 s, the router restarted, the logger killed. Outside events are lined
+//! up with ticks through the wall-clock anchor the plant logs at tick 0. Bounds are counted
+//! in ticks and messages; each drill's figures go to $FLATFLOW_DRILL_OUT (JSON lines) when
+//! it is set (`scripts/fault_drills` renders them into docs/faults.md).
+
+use super::project::{docker, engine, Project};
+use flatflow_bag::Bag;
+use flatflow_msgs::{topics, RealtimeDiag};
+use std::time::{Duration, Instant, SystemTime};
+
+/// Control period of the default configuration, s.
+const PERIOD_S: f64 = 0.1;
+/// The plant's default `--max-command-age`, ticks.
+const MAX_AGE: f64 = 3.0;
+/// Normal control must be back this many ticks after the repair.
+const RECOVERY_BOUND_TICKS: f64 = 30.0;
+/// The logger flushes a chunk every this many messages (the bag writer's default).
+const FLUSH_EVERY_MESSAGES: usize = 1000;
+
+const VARS: [(&str, &str); 2] = [
+    ("FLATFLOW_REALTIME", "true"),
+    ("RUST_LOG", "warn,flatflow_plant=info"),
+];
+
+fn unix_now() -> f64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+}
+
+/// A real-time flight under way: its project and the wall-clock time of tick 0.
+struct Flight {
+    p: Project,
+    t0: f64,
+}
+
+impl Flight {
+    /// Starts the flight detached (everything but `report`), waits for tick 0.
+    fn start(p: Project) -> Self {
+        let up = p.run(&VARS, &["up", "-d", "plant"]);
+        assert!(up.ok, "compose up -d failed:\n{}", up.text);
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let marker = "tick 0 at unix time ";
+        loop {
+            let err = logs_stderr(&p, "plant");
+            if let Some(at) = err.find(marker) {
+                let rest = &err[at + marker.len()..];
+                let t0: f64 = rest.split_whitespace().next().unwrap().parse().unwrap();
+                return Self { p, t0 };
+            }
+            assert!(Instant::now() < deadline, "the plant never started:\n{err}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn tick_at(&self, unix: f64) -> f64 {
+        (unix - self.t0) / PERIOD_S
+    }
+
+    /// Sleeps until the flight is at `tick`.
+    fn wait_for_tick(&self, tick: f64) {
+        let due = self.t0 + tick * PERIOD_S - unix_now();
+        if due > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(due));
+        }
+    }
+
+    /// Waits for the service's container to exit; returns its exit code.
+    fn exit_code(&self, service: &str) -> i64 {
+        let deadline = Instant::now() + Duration::from_secs(90);
+        loop {
+            let s = self
+                .p
+                .inspect(service, "{{.State.Status}} {{.State.ExitCode}}");
+            if let Some(code) = s.strip_prefix("exited ") {
+                return code.parse().unwrap();
+            }
+            assert!(Instant::now() < deadline, "{service} still {s}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn realtime(&self) -> (Bag, Vec<RealtimeDiag>) {
+        let bag = Bag::open(&self.p.bag("compose")).expect("the bag opens");
+        let diags = bag.decode(&topics::REALTIME).unwrap();
+        (bag, diags)
+    }
+}
+
+fn logs_stderr(p: &Project, service: &str) -> String {
+    let out = std::process::Command::new("docker")
+        .args(["logs", &p.container(service)])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stderr).to_string()
+}
+
+/// What a drill measured on the plant's side.
+#[derive(Debug)]
+struct Gap {
+    fault_tick: f64,
+    first_failsafe: u64,
+    last_failsafe: u64,
+    repair_tick: f64,
+    ticks: usize,
+}
+
+impl Gap {
+    fn to_failsafe(&self) -> f64 {
+        self.first_failsafe as f64 - self.fault_tick
+    }
+
+    fn repair_to_control_s(&self) -> f64 {
+        (self.last_failsafe as f64 + 1.0 - self.repair_tick) * PERIOD_S
+    }
+}
+
+/// The failsafe gaps the plant logs at the end of a real-time flight.
+fn plant_gaps(f: &Flight) -> Vec<(u64, u64)> {
+    let log = logs_stderr(&f.p, "plant");
+    let marker = "failsafe gaps (first-last tick): ";
+    let at = log
+        .find(marker)
+        .unwrap_or_else(|| panic!("the plant logs its gaps:\n{log}"));
+    let line = log[at + marker.len()..].lines().next().unwrap().trim();
+    if line == "none" {
+        return Vec::new();
+    }
+    line.split(", ")
+        .map(|run| {
+            let (a, b) = run.split_once('-').unwrap();
+            (a.parse().unwrap(), b.parse().unwrap())
+        })
+        .collect()
+}
+
+/// One failsafe gap (the plant's account) that starts within `MAX_AGE` (+1 for the tick in
+/// progress) ticks of the fault and ends within the recovery bound after the repair, normal
+/// control before and after it; the bag's `/plant/realtime` records agree with it.
+fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f64) -> Gap {
+    let gaps = plant_gaps(f);
+    assert_eq!(gaps.len(), 1, "one failsafe gap: {gaps:?}");
+    let (first, last) = gaps[0];
+    for r in d {
+        let inside = (first..=last).contains(&r.tick);
+        assert_eq!(
+            r.failsafe == 1,
+            inside,
+            "tick {} in the bag vs the plant's {gaps:?}",
+            r.tick
+        );
+    }
+    let gap = Gap {
+        fault_tick,
+        first_failsafe: first,
+        last_failsafe: last,
+        repair_tick,
+        ticks: d.len(),
+    };
+    assert!(
+        first as f64 >= fault_tick,
+        "no failsafe before the fault: {gap:?}"
+    );
+    assert!(
+        gap.to_failsafe() <= MAX_AGE + 1.0,
+        "failsafe within {MAX_AGE} ticks of the fault: {gap:?}"
+    );
+    assert!(
+        (last as f64 + 1.0 - repair_tick) <= RECOVERY_BOUND_TICKS,
+        "normal control within {RECOVERY_BOUND_TICKS} ticks of the repair: {gap:?}"
+    );
+    let end = d.last().map_or(0, |r| r.tick);
+    assert!(last + 10 < end, "normal control after the repair: {gap:?}");
+    gap
+}
+
+/// Appends one drill's figures to $FLATFLOW_DRILL_OUT.
+fn record(drill: &str, figures: serde_json::Value) {
+    eprintln!("drill {drill}: {figures}");
+    if let Ok(path) = std::env::var("FLATFLOW_DRILL_OUT") {
+        use std::io::Write;
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .unwrap();
+        writeln!(
+            f,
+            "{}",
+            serde_json::json!({"drill": drill, "figures": figures})
+        )
+        .unwrap();
+    }
+}
+
+fn gap_figures(g: &Gap) -> serde_json::Value {
+    serde_json::json!({
+        "fault_tick": (g.fault_tick * 10.0).round() / 10.0,
+        "ticks_fault_to_failsafe": (g.to_failsafe() * 10.0).round() / 10.0,
+        "failsafe_ticks": g.last_failsafe - g.first_failsafe + 1,
+        "repair_to_control_s": (g.repair_to_control_s() * 100.0).round() / 100.0,
+        "realtime_records_in_bag": g.ticks,
+    })
+}
+
+/// Messages the publishers reported that the bag does not hold, per topic.
+fn lost_messages(bag: &Bag) -> (u64, Vec<String>) {
+    let counts = bag.topics();
+    let reports = bag.decode(&topics::REPORT).unwrap();
+    let mut lost = (0, Vec::new());
+    for r in &reports {
+        for (topic, reported) in r.entries() {
+            let recorded = counts.get(topic).copied().unwrap_or(0) as u64;
+            if recorded < reported {
+                lost.0 += reported - recorded;
+                lost.1.push(format!("{topic}: {recorded} of {reported}"));
+            }
+        }
+    }
+    lost
+}
+
+#[test]
+fn drill_killed_controller_means_hover_then_its_restart_takes_over() {
+    let Some(engine) = engine() else { return };
+    let f = Flight::start(Project::new(engine, "kill"));
+    f.wait_for_tick(40.0);
+    let controller = f.p.container("controller");
+    docker(&["kill", &controller]);
+    let fault = f.tick_at(unix_now());
+    f.wait_for_tick(fault + 20.0);
+    let repair = f.tick_at(unix_now());
+    docker(&["start", &controller]);
+    assert_eq!(f.exit_code("plant"), 0, "the plant flies through the gap");
+    assert_eq!(f.exit_code("logger"), 0, "the bag is complete");
+    let (_, d) = f.realtime();
+    let g = failsafe_gap(&f, &d, fault, repair);
+    record("controller killed, restarted 2 s later", gap_figures(&g));
+}
+
+#[test]
+fn drill_controller_cut_off_for_two_seconds() {
+    let Some(engine) = engine() else { return };
+    let f = Flight::start(Project::new(engine, "cut"));
+    f.wait_for_tick(40.0);
+    let (net, controller) = (f.p.network("ground"), f.p.container("controller"));
+    docker(&["network", "disconnect", &net, &controller]);
+    let fault = f.tick_at(unix_now());
+    f.wait_for_tick(fault + 20.0);
+    let repair = f.tick_at(unix_now());
+    docker(&["network", "connect", &net, &controller]);
+    assert_eq!(f.exit_code("plant"), 0, "the plant flies through the cut");
+    let logger = f.exit_code("logger");
+    let (bag, d) = f.realtime();
+    let g = failsafe_gap(&f, &d, fault, repair);
+    let (lost, which) = lost_messages(&bag);
+    let mut figures = gap_figures(&g);
+    figures["messages_lost"] = lost.into();
+    figures["logger_exit"] = logger.into();
+    record("controller cut off its network for 2 s", figures);
+    // Only what crosses the cut link can be lost: the controller's own topics.
+    let controllers = [
+        "/controller/command",
+        "/controller/diagnostics",
+        "/diag/timing",
+    ];
+    assert!(
+        which
+            .iter()
+            .all(|w| controllers.iter().any(|c| w.starts_with(&format!("{c}:")))),
+        "lost beyond the controller's topics: {which:?}"
+    );
+}
+
+#[test]
+fn drill_router_restarted_mid_flight() {
+    let Some(engine) = engine() else { return };
+    let f = Flight::start(Project::new(engine, "router"));
+    let services = [
+        "plant",
+        "estimator",
+        "reference",
+        "shaper",
+        "controller",
+        "logger",
+    ];
+    let started: Vec<String> = services
+        .iter()
+        .map(|s| f.p.inspect(s, "{{.State.StartedAt}}"))
+        .collect();
+    f.wait_for_tick(40.0);
+    let fault = f.tick_at(unix_now());
+    docker(&["restart", "-t", "2", &f.p.container("router")]);
+    let repair = f.tick_at(unix_now());
+    assert_eq!(f.exit_code("plant"), 0, "the flight goes on");
+    let logger = f.exit_code("logger");
+    for (s, at) in services.iter().zip(&started) {
+        assert_eq!(
+            &f.p.inspect(s, "{{.State.StartedAt}}"),
+            at,
+            "{s} was not restarted"
+        );
+    }
+    let (bag, d) = f.realtime();
+    let g = failsafe_gap(&f, &d, fault, repair);
+    let (lost, which) = lost_messages(&bag);
+    let mut figures = gap_figures(&g);
+    figures["messages_lost"] = lost.into();
+    figures["logger_exit"] = logger.into();
+    figures["lost_per_topic"] = which.into();
+    record("router restarted", figures);
+}
+
+#[test]
+fn drill_killed_logger_leaves_a_bag_readable_up_to_its_last_flush() {
+    let Some(engine) = engine() else { return };
+    let f = Flight::start(Project::new(engine, "logger"));
+    f.wait_for_tick(60.0);
+    docker(&["kill", &f.p.container("logger")]);
+    let kill_tick = f.tick_at(unix_now());
+    assert_eq!(
+        f.exit_code("plant"),
+        0,
+        "the flight goes on without its logger"
+    );
+    assert_eq!(f.exit_code("logger"), 137, "SIGKILL");
+    let path = f.p.bag("compose");
+    let bag = Bag::open(&path).expect("flatflow reads the cut bag");
+    assert!(bag.truncated, "the bag was cut");
+    let analyze = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))
+        .arg("analyze")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        analyze.status.success(),
+        "flatflow analyze reads the cut bag"
+    );
+    // The pipeline publishes the same messages every tick (ten measurements, one clock, ...):
+    // what it published up to the kill, estimated from the rate in the bag.
+    let recorded = pipeline_messages(&bag);
+    let per_tick = recorded as f64 / (last_stamp_s(&bag) / PERIOD_S + 1.0);
+    let published = per_tick * (kill_tick + 1.0);
+    let lost = (published - recorded as f64).max(0.0);
+    let public = public_reader_count(&path);
+    record(
+        "logger killed (SIGKILL)",
+        serde_json::json!({
+            "kill_tick": (kill_tick * 10.0).round() / 10.0,
+            "messages_recorded": recorded,
+            "messages_in_bag": bag.messages.len(),
+            "messages_lost_estimate": lost.round(),
+            "public_reader_messages": public,
+        }),
+    );
+    assert!(
+        lost <= (FLUSH_EVERY_MESSAGES as f64) + 3.0 * per_tick,
+        "lost {lost} messages, more than a flush interval"
+    );
+    if let Some(n) = public {
+        assert_eq!(
+            n,
+            bag.messages.len(),
+            "the public reader reads what flatflow reads"
+        );
+    }
+}
+
+fn pipeline_messages(bag: &Bag) -> usize {
+    let pipeline: Vec<&str> = topics::ALL.iter().map(|t| t.name).collect();
+    bag.messages
+        .iter()
+        .filter(|m| pipeline.contains(&m.topic.as_str()))
+        .count()
+}
+
+fn last_stamp_s(bag: &Bag) -> f64 {
+    bag.messages
+        .iter()
+        .map(|m| m.log_time_ns)
+        .max()
+        .unwrap_or(0) as f64
+        * 1e-9
+}
+
+/// Messages the reference Python MCAP library reads from a cut bag, chunk by chunk until the
+/// cut (`mcap recover` behaviour); `None` (said loudly) without FLATFLOW_PYTHON, except
+/// under CI=true.
+fn public_reader_count(bag: &std::path::Path) -> Option<usize> {
+    let Ok(python) = std::env::var("FLATFLOW_PYTHON") else {
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "CI=true needs FLATFLOW_PYTHON (scripts/test sets it)"
+        );
+        eprintln!("*** SKIPPED: public MCAP reader check (no FLATFLOW_PYTHON) ***");
+        return None;
+    };
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/mcap_count.py");
+    let out = std::process::Command::new(python)
+        .arg(script)
+        .arg(bag)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Some(String::from_utf8_lossy(&out.stdout).trim().parse().unwrap())
+}
