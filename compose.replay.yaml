@@ -10,10 +10,10 @@
 services:
   plant:
     volumes:
-      - setup:/setup:ro
-      - iceoryx2:/tmp/iceoryx2
+      - certs-plant:/certs/plant:ro
       - ./bags:/flatflow/bags:ro
+    # It presents the plant's certificate: the router lets it publish the plant's topics.
     command: ["replay", "/flatflow/bags/${FLATFLOW_REPLAY:-compose}.mcap", "--speed", "5",
-              "--mode", "client", "--connect", "tcp/router:7447", "--startup-ms", "3000",
+              "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs", "--startup-ms", "3000",
               "--topics", "/plant/measurement,/plant/true_state,/plant/clock,/system/report",
               "--reports-from", "plant"]

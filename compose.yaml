@@ -17,8 +17,15 @@
 # Every service shares the logger's IPC namespace (/dev/shm) and the `iceoryx2` volume
 # (/tmp/iceoryx2): unused over zenoh, what iceoryx2 needs across containers.
 #
-# Order: `setup` writes the run file into the `setup` volume and exits; the services start
-# once it has succeeded; the plant once the others run (its start-up handshake then waits
+# Secure by default: `certs` (`flatflow certs`) makes a CA and one identity per service and
+# for the router, each into its own volume, so a container holds its own key and nobody
+# else's. The router and every service speak mutual TLS (tls/ endpoints), and the router
+# enforces the access-control policy derived from the topic table (`flatflow acl`): each
+# service may publish and subscribe only its own topics. Plain TCP is for one-host
+# development (`flatflow run`, services by hand), not here.
+#
+# Order: `setup` writes the run file into the `setup` volume and `certs` the identities;
+# the services start once both have succeeded; the plant once the others run (its start-up handshake then waits
 # until everyone hears everyone); `report` prints the RMS table once logger and plant have
 # succeeded. The router leaves when the last service's liveliness token is gone.
 x-env: &env
@@ -31,11 +38,9 @@ x-service: &service
   build: .
   environment: *env
   ipc: "service:logger"
-  volumes:
-    - setup:/setup:ro
-    - iceoryx2:/tmp/iceoryx2
   depends_on: &after-setup
     setup: {condition: service_completed_successfully}
+    certs: {condition: service_completed_successfully}
     router: {condition: service_started}
     logger: {condition: service_started}
   networks: [ground]
@@ -54,12 +59,30 @@ services:
     volumes: [setup:/setup]
     command: ["config", "--out", "/setup/run.toml"]
 
+  certs:
+    image: flatflow:latest
+    build: .
+    network_mode: none
+    volumes:
+      - certs-ca:/certs/ca
+      - certs-router:/certs/router
+      - certs-logger:/certs/logger
+      - certs-estimator:/certs/estimator
+      - certs-reference:/certs/reference
+      - certs-shaper:/certs/shaper
+      - certs-controller:/certs/controller
+      - certs-plant:/certs/plant
+    command: ["certs", "/certs"]
+
   router:
     image: flatflow:latest
     build: .
     environment: *env
+    depends_on:
+      certs: {condition: service_completed_successfully}
     networks: [vehicle, ground]
-    command: ["router", "--listen", "tcp/0.0.0.0:7447", "--until-idle"]
+    volumes: ["certs-router:/certs/router:ro"]
+    command: ["router", "--listen", "tls/0.0.0.0:7447", "--tls", "/certs", "--until-idle"]
 
   logger:
     <<: *service
@@ -67,31 +90,41 @@ services:
     shm_size: 256m
     depends_on:
       setup: {condition: service_completed_successfully}
+      certs: {condition: service_completed_successfully}
       router: {condition: service_started}
     volumes:
       - setup:/setup:ro
       - iceoryx2:/tmp/iceoryx2
+      - certs-logger:/certs/logger:ro
       - ./bags:/flatflow/bags
-    command: ["service", "logger", "--mode", "client", "--connect", "tcp/router:7447",
+    command: ["service", "logger", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
               "--config", "/setup/run.toml", "--bag", "/flatflow/bags/${FLATFLOW_BAG:-compose}.mcap",
               "--match-dir-owner"]
 
   estimator:
     <<: *service
     networks: [vehicle]
-    command: ["service", "estimator", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+    volumes: ["setup:/setup:ro", "iceoryx2:/tmp/iceoryx2", "certs-estimator:/certs/estimator:ro"]
+    command: ["service", "estimator", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
+              "--config", "/setup/run.toml"]
 
   reference:
     <<: *service
-    command: ["service", "reference", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+    volumes: ["setup:/setup:ro", "iceoryx2:/tmp/iceoryx2", "certs-reference:/certs/reference:ro"]
+    command: ["service", "reference", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
+              "--config", "/setup/run.toml"]
 
   shaper:
     <<: *service
-    command: ["service", "shaper", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+    volumes: ["setup:/setup:ro", "iceoryx2:/tmp/iceoryx2", "certs-shaper:/certs/shaper:ro"]
+    command: ["service", "shaper", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
+              "--config", "/setup/run.toml"]
 
   controller:
     <<: *service
-    command: ["service", "controller", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+    volumes: ["setup:/setup:ro", "iceoryx2:/tmp/iceoryx2", "certs-controller:/certs/controller:ro"]
+    command: ["service", "controller", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
+              "--config", "/setup/run.toml"]
 
   plant:
     <<: *service
@@ -102,7 +135,9 @@ services:
       reference: {condition: service_started}
       shaper: {condition: service_started}
       controller: {condition: service_started}
-    command: ["service", "plant", "--mode", "client", "--connect", "tcp/router:7447", "--config", "/setup/run.toml"]
+    volumes: ["setup:/setup:ro", "iceoryx2:/tmp/iceoryx2", "certs-plant:/certs/plant:ro"]
+    command: ["service", "plant", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
+              "--config", "/setup/run.toml"]
 
   report:
     image: flatflow:latest
@@ -121,3 +156,11 @@ networks:
 volumes:
   setup:
   iceoryx2:
+  certs-ca:
+  certs-router:
+  certs-logger:
+  certs-estimator:
+  certs-reference:
+  certs-shaper:
+  certs-controller:
+  certs-plant:

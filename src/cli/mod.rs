@@ -8,6 +8,7 @@ mod replay;
 mod resim;
 mod router;
 mod run;
+mod secure;
 mod service;
 mod study;
 mod train;
@@ -46,6 +47,10 @@ enum Command {
     Service(service::ServiceArgs),
     /// A zenoh router: the meeting point of services on several machines or containers.
     Router(router::RouterArgs),
+    /// Make a CA and one key and certificate per service and for the router (mutual TLS).
+    Certs(secure::CertsArgs),
+    /// Print the router's access-control policy, derived from the topic table.
+    Acl(secure::AclArgs),
     /// Print the run configuration `run` would use (the file `service --config` reads).
     Config(run::ConfigArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh.
@@ -83,6 +88,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Trajectory(c) => trajectory::main(c),
         Command::Service(a) => service::main(a),
         Command::Router(a) => router::main(a),
+        Command::Certs(a) => secure::certs(a),
+        Command::Acl(a) => secure::acl(a),
         Command::Collect(a) => collect::main(a),
         Command::Train(a) => train::main(a),
         Command::Config(a) => run::print_config(a),

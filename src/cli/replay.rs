@@ -31,6 +31,10 @@ pub struct ReplayArgs {
     /// replays the plant's report, not the others') [default: every recorded report].
     #[arg(long, value_delimiter = ',')]
     pub reports_from: Vec<String>,
+    /// zenoh with --tls: the identity whose certificate the player presents (standing in for
+    /// the plant, the plant's: the router then lets it publish the plant's topics only).
+    #[arg(long, default_value = "plant")]
+    pub identity: String,
     /// Wait this long after creating the publishers, for subscribers to attach, ms.
     #[arg(long, default_value_t = 500)]
     pub startup_ms: u64,
@@ -52,7 +56,7 @@ pub fn main(a: ReplayArgs) -> Result<()> {
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
     let n = match Transport::from(a.bus.transport) {
         Transport::Iceoryx2 => play(&IceoryxBus::new(&a.bus.namespace)?, &bag, &a)?,
-        Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh())?, &bag, &a)?,
+        Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, &bag, &a)?,
         Transport::Inproc => {
             bail!("replay needs a transport other processes can hear: iceoryx2 or zenoh")
         }

@@ -25,6 +25,14 @@ pub struct RouterArgs {
     /// tokens are gone for a second): what a compose flight needs to end on its own.
     #[arg(long)]
     pub until_idle: bool,
+    /// Mutual TLS with the router's identity from `flatflow certs DIR` (DIR/router/), and
+    /// access control: each service (by its certificate's common name) may publish and
+    /// subscribe only what the topic table says (`flatflow acl`), everything else denied.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<std::path::PathBuf>,
+    /// With --tls: the namespace the access-control policy covers.
+    #[arg(long, default_value = "default")]
+    pub namespace: String,
     /// The flight's transport: with anything but zenoh there is nothing to route and the
     /// router exits at once (compose.yaml passes FLATFLOW_TRANSPORT).
     #[arg(long, value_enum, env = "FLATFLOW_TRANSPORT", default_value_t = TransportArg::Zenoh)]
@@ -39,15 +47,29 @@ pub fn main(a: RouterArgs) -> Result<()> {
         return Ok(());
     }
     let stop = super::interrupt_flag()?;
+    let (tls, access_control) = match &a.tls {
+        Some(dir) => (
+            Some(super::service::tls_of(dir, "router")?),
+            Some(flatflow_secure::pipeline_policy(&a.namespace)?),
+        ),
+        None => (None, None),
+    };
+    let secure = if tls.is_some() {
+        format!("mutual TLS, access control for namespace {}", a.namespace)
+    } else {
+        "plain TCP, no authentication".to_string()
+    };
     let options = ZenohOptions {
         mode: Mode::Router,
         connect: a.connect,
         listen: a.listen.clone(),
+        tls,
+        access_control,
         ..Default::default()
     };
     let router = ZenohBus::open(&options).context("opening the zenoh router")?;
     let mut watch = router.watch_alive().context("watching the services")?;
-    tracing::info!(listen = ?a.listen, "zenoh router up");
+    eprintln!("router: listening on {:?} ({secure})", a.listen);
     // A launcher or test reads this line, as it does a service's.
     let mut out = std::io::stdout().lock();
     writeln!(out, "READY router")?;

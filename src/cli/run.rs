@@ -287,6 +287,15 @@ pub fn default_bag(trajectory: &str, label: &str, seed: u64) -> PathBuf {
     PathBuf::from("bags").join(format!("{trajectory}-{safe}-s{seed}.mcap"))
 }
 
+/// What `run` says about the transport it used and who could have joined it.
+fn transport_note(t: TransportArg) -> &'static str {
+    match t {
+        TransportArg::Inproc => "inproc (threads of this process)",
+        TransportArg::Iceoryx2 => "iceoryx2 (shared memory on this host; any process of this Unix user can join)",
+        TransportArg::Zenoh => "zenoh, plain TCP on the loopback, unauthenticated (secure mode: a router and --tls clients, README)",
+    }
+}
+
 fn print_summary(
     s: &Flight,
     m: &flatflow_analysis::RunMetrics,
@@ -301,6 +310,7 @@ fn print_summary(
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("bag        {}", s.bag.display());
+        println!("transport  {}", transport_note(s.transport));
         println!(
             "flight     {:.1} s simulated in {:.2} s ({:.0}x real time), {} ticks",
             s.sim_s,

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use flatflow::process::{run_service, ProcessOptions, ServiceKind, Transport};
-use flatflow_bus_zenoh::{Mode, ZenohOptions};
+use flatflow_bus_zenoh::{Mode, ZenohOptions, ZenohTls};
 use flatflow_core::config::RunConfig;
 use flatflow_service::{Realtime, ServiceOptions};
 use std::path::{Path, PathBuf};
@@ -61,12 +61,18 @@ pub struct BusArgs {
     /// zenoh: UDP multicast scouting (off: Docker and many networks drop multicast).
     #[arg(long)]
     pub multicast_scouting: bool,
+    /// zenoh: mutual TLS with an identity made by `flatflow certs DIR` (a service uses
+    /// DIR/<its name>/); every endpoint is then tls/host:port, and only a router and its
+    /// clients (--mode client) are secure.
+    #[arg(long, value_name = "DIR")]
+    pub tls: Option<PathBuf>,
 }
 
 impl BusArgs {
-    /// The zenoh options these arguments describe (no liveliness token).
-    pub fn zenoh(&self) -> ZenohOptions {
-        ZenohOptions {
+    /// The zenoh options these arguments describe, with `identity`'s certificate under
+    /// `--tls` (no liveliness token).
+    pub fn zenoh(&self, identity: &str) -> Result<ZenohOptions> {
+        Ok(ZenohOptions {
             mode: match self.mode {
                 ModeArg::Peer => Mode::Peer,
                 ModeArg::Client => Mode::Client,
@@ -75,9 +81,20 @@ impl BusArgs {
             listen: self.listen.clone(),
             multicast_scouting: self.multicast_scouting,
             namespace: self.namespace.clone(),
-            alive_as: None,
-        }
+            tls: self.tls.as_deref().map(|d| tls_of(d, identity)).transpose()?,
+            ..Default::default()
+        })
     }
+}
+
+/// The TLS files of `identity` in a directory made by `flatflow certs`.
+pub fn tls_of(dir: &Path, identity: &str) -> Result<ZenohTls> {
+    let id = flatflow_secure::Identity::find(dir, identity)?;
+    Ok(ZenohTls {
+        root_ca: id.ca,
+        cert: id.cert,
+        key: id.key,
+    })
 }
 
 /// Lock-step timeout and real-time mode, shared by `run` and `service`.
@@ -185,7 +202,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
         transport,
         zenoh: ZenohOptions {
             alive_as: Some(a.name.name().to_string()),
-            ..a.bus.zenoh()
+            ..a.bus.zenoh(a.name.name())?
         },
         service,
         bag: a.bag.clone(),

@@ -50,6 +50,12 @@ impl Bag {
                 source,
             },
         })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Reads a bag from its bytes (`path` names it in errors); what [`Bag::open`] does
+    /// after reading the file.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, BagError> {
         if !bytes.starts_with(mcap::MAGIC) {
             let found = bytes[..bytes.len().min(mcap::MAGIC.len())].to_vec();
             return Err(BagError::NotMcap {
@@ -58,7 +64,7 @@ impl Bag {
             });
         }
         let mut loader = Loader::default();
-        let truncated = loader.load(&bytes).map_err(|source| BagError::Corrupt {
+        let truncated = loader.load(bytes).map_err(|source| BagError::Corrupt {
             path: path.to_owned(),
             source,
         })?;
@@ -118,6 +124,10 @@ impl Bag {
     }
 }
 
+/// The largest decompressed chunk a bag may hold (ours are 1 MiB; other writers' are of
+/// the same order).
+const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
 /// Collects a bag from the records of an MCAP file.
 #[derive(Default)]
 struct Loader {
@@ -162,9 +172,44 @@ impl Loader {
         Ok(())
     }
 
+    /// Decompresses a chunk (bounded by its header's size, checked against its CRC) and
+    /// reads its records, each bounded by what is left of the chunk. Done here because mcap's
+    /// chunk reader reserves whatever length a record inside claims before reading it: a
+    /// forged length exhausted memory or panicked (found by fuzzing, target `bag`).
     fn read_chunk(&mut self, header: ChunkHeader, data: &[u8]) -> McapResult<()> {
-        for record in mcap::read::ChunkReader::new(header, data)? {
-            self.on_record(record?)?;
+        if header.uncompressed_size > MAX_CHUNK_BYTES {
+            return Err(McapError::ChunkTooLarge(header.uncompressed_size));
+        }
+        let size = header.uncompressed_size as usize;
+        let records: std::borrow::Cow<[u8]> = match header.compression.as_str() {
+            "" => data.into(),
+            "zstd" => zstd::bulk::decompress(data, size)
+                .map_err(|e| McapError::DecompressionError(e.to_string()))?
+                .into(),
+            other => return Err(McapError::UnsupportedCompression(other.into())),
+        };
+        if records.len() != size {
+            let what = format!("chunk holds {} bytes, its header says {size}", records.len());
+            return Err(McapError::DecompressionError(what));
+        }
+        let crc = crc32fast::hash(&records);
+        if header.uncompressed_crc != 0 && crc != header.uncompressed_crc {
+            return Err(McapError::BadChunkCrc {
+                saved: header.uncompressed_crc,
+                calculated: crc,
+            });
+        }
+        let mut rest = &records[..];
+        while !rest.is_empty() {
+            let (op, len) = match rest {
+                [op, l @ ..] if l.len() >= 8 => (*op, u64::from_le_bytes(l[..8].try_into().unwrap())),
+                _ => return Err(McapError::UnexpectedEoc),
+            };
+            let body = &rest[9..];
+            let len = usize::try_from(len).ok().filter(|&n| n <= body.len());
+            let len = len.ok_or(McapError::UnexpectedEoc)?;
+            self.on_record(mcap::read::parse_record(op, &body[..len])?)?;
+            rest = &body[len..];
         }
         Ok(())
     }

@@ -125,3 +125,22 @@ fn a_bag_cannot_be_created_where_a_file_blocks_the_directory() {
         other => panic!("expected Create, got {:?}", other.map(|_| ())),
     }
 }
+
+/// Regressions (cargo fuzz, target `bag`; the inputs are the fuzzer's): a chunk whose header
+/// claims an enormous decompressed size, and a record inside a chunk claiming an enormous
+/// length, made the MCAP reader allocate what they claimed and panic (capacity overflow, or
+/// an allocation too large); a string claiming 4 GiB in a small record. Each is an error.
+#[test]
+fn forged_lengths_are_corrupt_bags_not_panics() {
+    for name in [
+        "chunk-claims-huge-size",
+        "record-in-chunk-claims-huge-length",
+        "string-claims-4gib",
+    ] {
+        let path = format!("{}/tests/fuzz/{name}.mcap", env!("CARGO_MANIFEST_DIR"));
+        match Bag::open(std::path::Path::new(&path)) {
+            Err(BagError::Corrupt { .. }) => {}
+            other => panic!("{name}: expected Corrupt, got {other:?}"),
+        }
+    }
+}

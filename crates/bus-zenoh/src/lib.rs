@@ -45,7 +45,7 @@ mod options;
 mod ports;
 
 pub use alive::AliveWatch;
-pub use options::{Mode, ZenohOptions};
+pub use options::{Mode, ZenohOptions, ZenohTls};
 pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
 
 use flatflow_bus::{Bus, BusError};
@@ -107,6 +107,17 @@ impl ZenohBus {
     pub fn key_expr(&self, topic: &str) -> String {
         format!("{}/{}", self.prefix, topic.trim_start_matches('/'))
     }
+}
+
+/// The key expression of `topic` in `namespace` (what [`ZenohBus::key_expr`] gives a bus of
+/// that namespace): for access-control policies written before any session exists.
+pub fn topic_key(namespace: &str, topic: &str) -> Result<String, BusError> {
+    Ok(format!("{}/{}", namespace_prefix(namespace)?, topic.trim_start_matches('/')))
+}
+
+/// The liveliness token key of a service in `namespace` ([`ZenohOptions::alive_as`]).
+pub fn alive_key(namespace: &str, service: &str) -> Result<String, BusError> {
+    Ok(alive::token_key(&namespace_prefix(namespace)?, service))
 }
 
 /// `flatflow/<namespace>`, checked to be a valid key expression without wildcards.

@@ -3,6 +3,19 @@
 use crate::backend;
 use flatflow_bus::BusError;
 use serde_json::json;
+use std::path::PathBuf;
+
+/// Mutual TLS: this session's certificate and key, and the CA every peer must be signed by
+/// (zenoh's `transport/link/tls`). Endpoints are then `tls/host:port`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ZenohTls {
+    /// The CA certificate (PEM).
+    pub root_ca: PathBuf,
+    /// This session's certificate (PEM); its common name is its identity for access control.
+    pub cert: PathBuf,
+    /// Its private key (PEM).
+    pub key: PathBuf,
+}
 
 /// How long a client waits for its router to accept the connection, ms.
 pub const CLIENT_CONNECT_TIMEOUT_MS: u64 = 10_000;
@@ -59,6 +72,11 @@ pub struct ZenohOptions {
     /// life, so that a router (`flatflow router --until-idle`) or a tool sees which services
     /// are connected; default none.
     pub alive_as: Option<String>,
+    /// Mutual TLS on every link (router and clients only: secure mode has no peers); every
+    /// endpoint must then be `tls/...`, and without it none may be. Default none.
+    pub tls: Option<ZenohTls>,
+    /// zenoh's `access_control` block (a router's; `flatflow_secure::policy`). Default none.
+    pub access_control: Option<serde_json::Value>,
 }
 
 impl Default for ZenohOptions {
@@ -70,6 +88,8 @@ impl Default for ZenohOptions {
             multicast_scouting: false,
             namespace: "default".into(),
             alive_as: None,
+            tls: None,
+            access_control: None,
         }
     }
 }
@@ -90,6 +110,7 @@ impl ZenohOptions {
             "scouting/multicast/enabled",
             json!(self.multicast_scouting),
         )?;
+        self.secure(&mut config)?;
         if self.mode == Mode::Client {
             // zenoh's client tries its router once; a container started with its router
             // (compose starts dependents without waiting for readiness) waits for it instead.
@@ -103,6 +124,42 @@ impl ZenohOptions {
             set(&mut config, "connect/retry", retry)?;
         }
         Ok(config)
+    }
+}
+
+impl ZenohOptions {
+    /// TLS settings and the access-control block, after checking that the endpoints agree
+    /// with them.
+    fn secure(&self, config: &mut zenoh::Config) -> Result<(), BusError> {
+        let endpoints = self.connect.iter().chain(&self.listen);
+        for e in endpoints {
+            match (e.starts_with("tls/"), self.tls.is_some()) {
+                (false, true) => {
+                    return Err(backend(format!("endpoint {e}: with TLS every endpoint is tls/host:port")))
+                }
+                (true, false) => {
+                    return Err(backend(format!("endpoint {e}: a tls/ endpoint needs certificates (--tls DIR)")))
+                }
+                _ => {}
+            }
+        }
+        if let Some(tls) = &self.tls {
+            if self.mode == Mode::Peer {
+                return Err(backend("TLS is for a router and its clients: use --mode client".into()));
+            }
+            let path = |p: &PathBuf| json!(p.display().to_string());
+            let t = "transport/link/tls";
+            set(config, &format!("{t}/root_ca_certificate"), path(&tls.root_ca))?;
+            set(config, &format!("{t}/enable_mtls"), json!(true))?;
+            for side in ["listen", "connect"] {
+                set(config, &format!("{t}/{side}_certificate"), path(&tls.cert))?;
+                set(config, &format!("{t}/{side}_private_key"), path(&tls.key))?;
+            }
+        }
+        if let Some(acl) = &self.access_control {
+            set(config, "access_control", acl.clone())?;
+        }
+        Ok(())
     }
 }
 
@@ -132,6 +189,8 @@ mod tests {
             multicast_scouting: true,
             namespace: "x".into(),
             alive_as: None,
+            tls: None,
+            access_control: None,
         };
         let c = options.to_config().unwrap();
         assert_eq!(c.get_json("mode").unwrap(), "\"client\"");
@@ -145,6 +204,43 @@ mod tests {
         );
         assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "true");
         assert_eq!(c.get_json("connect/timeout_ms").unwrap(), "10000");
+    }
+
+    #[test]
+    fn tls_and_endpoints_must_agree() {
+        let tls = ZenohTls {
+            root_ca: "ca.pem".into(),
+            cert: "c.pem".into(),
+            key: "k.pem".into(),
+        };
+        let plain_with_tls = ZenohOptions {
+            mode: Mode::Client,
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            tls: Some(tls.clone()),
+            ..Default::default()
+        };
+        assert!(plain_with_tls.to_config().is_err());
+        let tls_without = ZenohOptions {
+            mode: Mode::Client,
+            connect: vec!["tls/127.0.0.1:7447".into()],
+            ..Default::default()
+        };
+        assert!(tls_without.to_config().is_err());
+        let peer = ZenohOptions {
+            listen: vec!["tls/127.0.0.1:7447".into()],
+            tls: Some(tls.clone()),
+            ..Default::default()
+        };
+        assert!(peer.to_config().is_err(), "secure mode has no peers");
+        let client = ZenohOptions {
+            mode: Mode::Client,
+            connect: vec!["tls/127.0.0.1:7447".into()],
+            tls: Some(tls),
+            ..Default::default()
+        };
+        let c = client.to_config().unwrap();
+        assert_eq!(c.get_json("transport/link/tls/enable_mtls").unwrap(), "true");
+        assert_eq!(c.get_json("transport/link/tls/connect_certificate").unwrap(), "\"c.pem\"");
     }
 
     #[test]

@@ -151,7 +151,9 @@ impl<B: Bus> Plant<B> {
             phase: msg::PHASE_RUNNING,
         };
         self.clock_pub.publish(clock)?;
-        let got = recv_matching(&mut self.cmd_sub, self.opts.timeout, |c| c.tick >= tick)?;
+        // Only the tick just announced: an older command is stale, a newer one was never asked
+        // for (forged or confused); both are skipped and counted.
+        let got = recv_matching(&mut self.cmd_sub, self.opts.timeout, |c| c.tick == tick)?;
         let Some((cmd, skipped)) = got else {
             return Err(ServiceError::Timeout {
                 service: "plant",

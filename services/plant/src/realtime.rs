@@ -146,6 +146,18 @@ impl std::fmt::Display for Gaps {
     }
 }
 
+/// Sleeps until `t`; returns how late it already was.
+fn sleep_until(t: Instant) -> Duration {
+    let now = Instant::now();
+    match t.checked_duration_since(now) {
+        Some(wait) => {
+            std::thread::sleep(wait);
+            Duration::ZERO
+        }
+        None => now - t,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::Gaps;
@@ -158,17 +170,5 @@ mod tests {
             g.add(t);
         }
         assert_eq!(g.to_string(), "4-6, 9-9, 11-12");
-    }
-}
-
-/// Sleeps until `t`; returns how late it already was.
-fn sleep_until(t: Instant) -> Duration {
-    let now = Instant::now();
-    match t.checked_duration_since(now) {
-        Some(wait) => {
-            std::thread::sleep(wait);
-            Duration::ZERO
-        }
-        None => now - t,
     }
 }

@@ -1,0 +1,21 @@
+//! Security of the zenoh deployment: who a session is, and what it may do.
+//!
+//! - [`certs`]: `flatflow certs DIR` makes a certificate authority and one key and
+//!   certificate per identity (common name = the service name, `router` for the router),
+//!   each identity in its own directory `DIR/<name>/` (`ca.pem`, `cert.pem`, `key.pem`) so
+//!   that a host or container can be given its own key and nobody else's.
+//! - [`acl`]: the router's zenoh `access_control` block, default deny, one subject per
+//!   service (its certificate's common name), generated from what each service produces and
+//!   consumes; [`pipeline_policy`] reads both from the registry (`flatflow_msgs::graph`),
+//!   so nothing here lists topics.
+//!
+//! The TLS settings themselves are the zenoh backend's (`flatflow_bus_zenoh::ZenohTls`).
+#![deny(missing_docs)]
+
+pub mod acl;
+pub mod certs;
+mod pipeline;
+
+pub use acl::{policy, Access};
+pub use certs::{make_identities, Identity, SecureError};
+pub use pipeline::pipeline_policy;

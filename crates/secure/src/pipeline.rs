@@ -1,0 +1,50 @@
+//! The policy of the flatflow pipeline: every service of the registry
+//! (`flatflow_msgs::graph`), with the zenoh key expressions of what it publishes and
+//! subscribes to in one namespace.
+
+use crate::acl::{policy, Access};
+use flatflow_bus::BusError;
+use flatflow_bus_zenoh::{alive_key, topic_key};
+use flatflow_msgs::graph::services;
+use serde_json::Value;
+
+/// The router's `access_control` block for the pipeline in `namespace`.
+pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
+    let keys = |topics: Vec<flatflow_msgs::TopicInfo>| -> Result<Vec<String>, BusError> {
+        topics.iter().map(|t| topic_key(namespace, t.name)).collect()
+    };
+    let accesses = services()
+        .iter()
+        .map(|s| {
+            Ok(Access {
+                service: s.name.to_string(),
+                puts: keys(s.publications())?,
+                subscribes: keys(s.subscriptions())?,
+                token: alive_key(namespace, s.name)?,
+            })
+        })
+        .collect::<Result<Vec<_>, BusError>>()?;
+    Ok(policy(&accesses))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_controller_may_command_and_only_the_plant_hears_it() {
+        let p = pipeline_policy("lab").unwrap();
+        let command = serde_json::json!("flatflow/lab/controller/command");
+        let rules = p["rules"].as_array().unwrap();
+        let holders = |suffix: &str| -> Vec<String> {
+            rules
+                .iter()
+                .filter(|r| r["id"].as_str().unwrap().ends_with(suffix))
+                .filter(|r| r["key_exprs"].as_array().unwrap().contains(&command))
+                .map(|r| r["id"].as_str().unwrap().to_string())
+                .collect()
+        };
+        assert_eq!(holders(": put"), ["controller: put"]);
+        assert_eq!(holders(": receive"), ["logger: receive", "plant: receive"]);
+    }
+}

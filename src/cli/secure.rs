@@ -1,0 +1,56 @@
+//! `flatflow certs` and `flatflow acl`: identities and the router's access-control policy.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use flatflow_msgs::graph::services;
+use std::path::PathBuf;
+
+/// Host names every router certificate carries: compose's service name and the loopback.
+const ROUTER_HOSTS: [&str; 3] = ["router", "localhost", "127.0.0.1"];
+
+/// Arguments of `flatflow certs`.
+#[derive(Debug, Args)]
+pub struct CertsArgs {
+    /// Directory for the CA (`ca/`) and one identity per service and the router
+    /// (`<name>/ca.pem, cert.pem, key.pem`); existing files are replaced.
+    pub dir: PathBuf,
+    /// More names or addresses the router is reached by (its certificate lists them; a
+    /// client checks the one it connects to); repeatable. Always: router, localhost, 127.0.0.1.
+    #[arg(long)]
+    pub router_host: Vec<String>,
+}
+
+/// Makes a CA and the identities of every service and the router.
+pub fn certs(a: CertsArgs) -> Result<()> {
+    let hosts: Vec<&str> = ROUTER_HOSTS
+        .iter()
+        .copied()
+        .chain(a.router_host.iter().map(String::as_str))
+        .collect();
+    let mut names: Vec<(&str, &[&str])> = services().iter().map(|s| (s.name, &[][..])).collect();
+    names.push(("router", &hosts));
+    let ids = flatflow_secure::make_identities(&a.dir, &names)
+        .with_context(|| format!("making identities in {}", a.dir.display()))?;
+    println!(
+        "made a CA and {} identities in {} ({})",
+        ids.len(),
+        a.dir.display(),
+        names.iter().map(|n| n.0).collect::<Vec<_>>().join(", ")
+    );
+    Ok(())
+}
+
+/// Arguments of `flatflow acl`.
+#[derive(Debug, Args)]
+pub struct AclArgs {
+    /// The namespace the policy covers.
+    #[arg(long, default_value = "default")]
+    pub namespace: String,
+}
+
+/// Prints the router's access-control policy (zenoh's `access_control` block, JSON).
+pub fn acl(a: AclArgs) -> Result<()> {
+    let policy = flatflow_secure::pipeline_policy(&a.namespace)?;
+    println!("{}", serde_json::to_string_pretty(&policy)?);
+    Ok(())
+}
