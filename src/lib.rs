@@ -1,10 +1,13 @@
 //! flatflow: the pieces behind the `flatflow` command — building run configurations from the
-//! committed config files, the in-process pipeline, and the experiment grid.
+//! committed config files, building the services of the registry, the in-process pipeline,
+//! service processes and their launcher, replay and resim.
 #![deny(missing_docs)]
 
 pub mod dynamic;
+mod handshake;
 pub mod launch;
 pub mod pipeline;
 pub mod process;
 pub mod resim;
+pub mod services;
 pub mod setup;

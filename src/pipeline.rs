@@ -1,18 +1,16 @@
 //! The pipeline inside one process: every service on its own thread, talking only through
 //! the in-memory bus, in lock-step with the plant's clock.
 
-use anyhow::{anyhow, Context, Result};
+use crate::services::{self, Ran};
+use anyhow::{anyhow, bail, Result};
 use flatflow_bus::inproc::InProcBus;
-use flatflow_bus::Bus;
-use flatflow_controller::ControllerService;
 use flatflow_core::config::RunConfig;
-use flatflow_core::trajectory::Trajectory;
-use flatflow_estimator::{EstimatorService, EstimatorStats};
-use flatflow_logger::{LoggerOutcome, LoggerService, Recorder};
-use flatflow_plant::{Plant, PlantStats};
-use flatflow_reference::ReferenceService;
-use flatflow_service::{ServiceError, ServiceOptions, PUBLISHING_SERVICES};
-use flatflow_shaper::ShaperService;
+use flatflow_estimator::EstimatorStats;
+use flatflow_logger::LoggerOutcome;
+use flatflow_msgs::graph::publishing;
+use flatflow_msgs::ServiceKind;
+use flatflow_plant::PlantStats;
+use flatflow_service::{ServiceError, ServiceOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -52,40 +50,32 @@ pub fn bag_metadata(cfg: &RunConfig, transport: &str) -> BTreeMap<String, String
 /// Runs one flight in-process and records it to `bag`.
 pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<RunSummary> {
     cfg.validate()?;
-    let traj =
-        Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")?;
     let bus = InProcBus::new();
     // Every endpoint exists before any thread starts: nobody misses the first message.
-    let recorder = Recorder::create(bag, &bag_metadata(cfg, bus.backend()), Default::default())
-        .with_context(|| format!("creating bag {}", bag.display()))?;
-    let logger = LoggerService::new(&bus, recorder)?;
-    let controller = ControllerService::new(&bus, cfg, opts)?;
-    let window = controller.window_len();
-    let plant = Plant::for_trajectory(&bus, cfg, &traj, opts)?;
-    let reference = ReferenceService::for_trajectory(&bus, cfg, traj, window, opts)?;
-    let shaper = ShaperService::new(
-        &bus,
-        flatflow_shaper::build(cfg.shaper, cfg.shaper_model.as_deref())?,
-        opts,
-    )?;
-    let estimator = EstimatorService::new(&bus, cfg, opts)?;
+    let logger = services::logger(&bus, cfg, bag)?;
+    let plant = services::build(&bus, ServiceKind::Plant, cfg, opts)?;
+    let mut others = Vec::new();
+    for spec in publishing().filter(|s| s.kind != ServiceKind::Plant) {
+        others.push((spec.kind, services::build(&bus, spec.kind, cfg, opts)?));
+    }
+    let expected = services::reporting();
     let stop = AtomicBool::new(false);
     let wall = Instant::now();
-    let (plant_r, est_r, rest, rec_r) = std::thread::scope(|s| {
-        let logger = s.spawn(|| logger.run(&PUBLISHING_SERVICES, &stop));
-        let c = s.spawn(move || controller.run().map(|_| ()));
-        let r = s.spawn(move || reference.run().map(|_| ()));
-        let sh = s.spawn(move || shaper.run().map(|_| ()));
-        let e = s.spawn(move || estimator.run());
-        let p = plant.run();
-        let rest: Vec<Result<(), ServiceError>> = [c, r, sh].into_iter().map(join).collect();
-        let e = join(e);
+    let (results, recorded) = std::thread::scope(|s| {
+        let logger = s.spawn(|| logger.run(&expected, &stop));
+        let threads: Vec<_> = others
+            .into_iter()
+            .map(|(kind, job)| (kind, s.spawn(job)))
+            .collect();
+        // The plant on this thread: the others follow its clock.
+        let plant = plant();
+        let mut results: BTreeMap<_, _> = threads.into_iter().map(|(k, t)| (k, join(t))).collect();
+        results.insert(ServiceKind::Plant, plant);
         stop.store(true, Ordering::SeqCst);
-        (p, e, rest, join_any(logger))
+        (results, join_any(logger))
     });
-    let plant = first_error(plant_r, est_r.as_ref().err(), &rest)?;
-    let estimator = est_r?;
-    let recorded = rec_r?;
+    let (plant, estimator) = outcome(results)?;
+    let recorded = recorded?;
     Ok(RunSummary {
         bag: bag.to_path_buf(),
         ticks: plant.ticks,
@@ -116,21 +106,28 @@ fn join_any<T, E: Into<anyhow::Error>>(
         .map_err(Into::into)
 }
 
-/// The plant's result, unless another service failed first: a timeout in the plant is
-/// usually the consequence, so the other service's error is the one worth reporting.
-fn first_error(
-    plant: Result<PlantStats, ServiceError>,
-    est: Option<&ServiceError>,
-    rest: &[Result<(), ServiceError>],
-) -> Result<PlantStats> {
-    let root = rest
+/// The plant's and the estimator's statistics, unless a service failed. Another service's
+/// error comes first: a timeout in the plant is usually the consequence, so the other
+/// service's error is the one worth reporting.
+fn outcome(
+    mut results: BTreeMap<ServiceKind, Result<Ran, ServiceError>>,
+) -> Result<(PlantStats, EstimatorStats)> {
+    let root = results
         .iter()
-        .filter_map(|r| r.as_ref().err())
-        .chain(est)
+        .filter(|(k, _)| **k != ServiceKind::Plant)
+        .filter_map(|(_, r)| r.as_ref().err())
         .find(|e| !matches!(e, ServiceError::Timeout { .. }));
-    match (plant, root) {
-        (Ok(p), None) => Ok(p),
-        (_, Some(e)) => Err(anyhow!("{e}")),
-        (Err(e), None) => Err(e.into()),
+    if let Some(e) = root {
+        return Err(anyhow!("{e}"));
+    }
+    let plant = match results.remove(&ServiceKind::Plant) {
+        Some(Ok(Ran::Plant(p))) => p,
+        Some(Err(e)) => return Err(e.into()),
+        _ => bail!("the plant did not run"),
+    };
+    match results.remove(&ServiceKind::Estimator) {
+        Some(Ok(Ran::Estimator(e))) => Ok((plant, e)),
+        Some(Err(e)) => Err(e.into()),
+        _ => bail!("the estimator did not run"),
     }
 }

@@ -4,20 +4,14 @@
 //! for a changed one the report says, per topic, how much and from where they differ.
 
 use crate::dynamic::{floats_of, TopicPublishers};
-use crate::process::ServiceKind;
+use crate::services::{self, Job};
 use anyhow::{anyhow, bail, Context, Result};
 use flatflow_bag::{Bag, RawMessage};
 use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::{Bus, RawSubscriber};
-use flatflow_controller::ControllerService;
 use flatflow_core::config::RunConfig;
-use flatflow_core::trajectory::Trajectory;
-use flatflow_estimator::EstimatorService;
-use flatflow_msgs::topics::*;
-use flatflow_plant::Plant;
-use flatflow_reference::ReferenceService;
-use flatflow_service::{ServiceError, ServiceOptions};
-use flatflow_shaper::{PassThrough, ShaperService};
+use flatflow_msgs::ServiceKind;
+use flatflow_service::ServiceOptions;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Duration;
@@ -62,22 +56,15 @@ impl ResimReport {
     }
 }
 
-/// Inputs and compared outputs of each service (wall-clock topics are not compared).
-pub fn ports(kind: ServiceKind) -> Result<(&'static [&'static str], &'static [&'static str])> {
-    Ok(match kind {
-        ServiceKind::Plant => (
-            &[COMMAND.name],
-            &[MEASUREMENT.name, TRUE_STATE.name, CLOCK.name],
-        ),
-        ServiceKind::Estimator => (&[MEASUREMENT.name, CLOCK.name], &[FLAT_STATE.name]),
-        ServiceKind::Reference => (&[CLOCK.name], &[REFERENCE_RAW.name]),
-        ServiceKind::Shaper => (&[REFERENCE_RAW.name, CLOCK.name], &[REFERENCE_SHAPED.name]),
-        ServiceKind::Controller => (
-            &[CLOCK.name, FLAT_STATE.name, REFERENCE_SHAPED.name],
-            &[COMMAND.name, CONTROLLER_DIAG.name],
-        ),
-        ServiceKind::Logger => bail!("the logger has no outputs to compare; resim another service"),
-    })
+/// Inputs and compared outputs of each service, from the registry (wall-clock topics are not
+/// compared).
+pub fn ports(kind: ServiceKind) -> Result<(Vec<&'static str>, Vec<&'static str>)> {
+    if kind == ServiceKind::Logger {
+        bail!("the logger has no outputs to compare; resim another service");
+    }
+    let spec = kind.spec();
+    let inputs = spec.consumes.iter().map(|t| t.name).collect();
+    Ok((inputs, spec.deterministic_outputs().collect()))
 }
 
 /// Re-runs `kind` on the recorded inputs of `bag`, with the bag's configuration changed by
@@ -97,7 +84,7 @@ pub fn resim(
     cfg.validate()?;
     let (inputs, outputs) = ports(kind)?;
     let bus = InProcBus::new();
-    let mut out = bus.raw_subscriber(outputs)?;
+    let mut out = bus.raw_subscriber(&outputs)?;
     let mut pubs = TopicPublishers::new(&bus)?;
     let service = start(&bus, kind, &cfg)?;
     let handle = std::thread::spawn(service);
@@ -124,40 +111,13 @@ pub fn resim(
     })
 }
 
-type Job = Box<dyn FnOnce() -> Result<(), ServiceError> + Send>;
-
 fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
     // Inputs are all queued at once: a generous timeout only matters if the bag is cut.
     let opts = ServiceOptions {
         timeout: Duration::from_secs(2),
         realtime: None,
     };
-    let traj =
-        || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
-    Ok(match kind {
-        ServiceKind::Plant => {
-            let p = Plant::for_trajectory(bus, cfg, &traj()?, opts)?;
-            Box::new(move || p.run().map(drop))
-        }
-        ServiceKind::Estimator => {
-            let s = EstimatorService::new(bus, cfg, opts)?;
-            Box::new(move || s.run().map(drop))
-        }
-        ServiceKind::Reference => {
-            let window = flatflow_controller::Law::from_config(cfg)?.window_len();
-            let s = ReferenceService::for_trajectory(bus, cfg, traj()?, window, opts)?;
-            Box::new(move || s.run().map(drop))
-        }
-        ServiceKind::Shaper => {
-            let s = ShaperService::new(bus, PassThrough, opts)?;
-            Box::new(move || s.run().map(drop))
-        }
-        ServiceKind::Controller => {
-            let s = ControllerService::new(bus, cfg, opts)?;
-            Box::new(move || s.run().map(drop))
-        }
-        ServiceKind::Logger => bail!("the logger cannot be resimulated"),
-    })
+    services::build(bus, kind, cfg, opts)
 }
 
 fn compare(topic: &str, bag: &Bag, fresh: &[(String, Vec<u8>)]) -> TopicDiff {

@@ -9,7 +9,7 @@ use flatflow::pipeline::run_inproc;
 use flatflow::process::ServiceKind;
 use flatflow::resim::resim;
 use flatflow_bag::Bag;
-use flatflow_core::config::ControllerKind;
+use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_msgs::topics;
 use flatflow_service::ServiceOptions;
 use std::io::{BufRead, BufReader};
@@ -40,6 +40,35 @@ fn every_service_resimulates_identically() {
             "{}: nothing compared",
             kind.name()
         );
+    }
+}
+
+/// Issue 13: resim rebuilt the shaper as a pass-through whatever the bag was flown with, so
+/// a learned-shaper bag showed differences that are not there.
+#[test]
+fn bags_flown_with_a_learned_shaper_resimulate_identically() {
+    let dir = tmp();
+    for shaper in [ShaperKind::Dnn, ShaperKind::Densenet] {
+        let mut cfg = short_config(ControllerKind::Fmpc, false, 3);
+        cfg.shaper = shaper;
+        let bag = bag_in(&dir, &format!("{shaper:?}.mcap"));
+        run_inproc(&cfg, &bag, ServiceOptions::default()).unwrap();
+        let windows = Bag::open(&bag)
+            .unwrap()
+            .decode(&topics::REFERENCE_SHAPED)
+            .unwrap();
+        assert!(
+            windows.iter().any(|w| w.shaped == 1),
+            "{shaper:?} shaped nothing"
+        );
+        for kind in [ServiceKind::Shaper, ServiceKind::Controller] {
+            let report = resim(&bag, kind, |_| {}).unwrap();
+            assert!(
+                report.identical(),
+                "{shaper:?}, {kind}: {:?}",
+                report.topics
+            );
+        }
     }
 }
 

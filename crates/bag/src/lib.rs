@@ -4,8 +4,9 @@
 //!
 //! [`BagWriter`] writes zstd-compressed chunks of bounded size and ends the current chunk every
 //! few messages or bytes, so that a recorder killed with SIGKILL leaves a file whose complete
-//! chunks [`Bag::open`] still reads (it reports `truncated`). The pipeline metadata (config,
-//! seeds, git revision) travels in one MCAP Metadata record named [`METADATA_NAME`].
+//! chunks [`Bag::open`] still reads (it reports `truncated`). The pipeline metadata (what the
+//! writer is given: for a run, its configuration with the seed, the version and the
+//! transport) travels in one MCAP Metadata record named [`METADATA_NAME`].
 #![deny(missing_docs)]
 
 mod read;

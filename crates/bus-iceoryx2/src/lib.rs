@@ -52,10 +52,9 @@
 //! subscriber.
 //!
 //! # Raw subscriber
-//! [`Bus::raw_subscriber`] opens one typed subscriber per listed topic (the type is found
-//! from the topic's type name in `flatflow_msgs::topics`) plus one listener on the namespace
-//! event service; it encodes each valid sample to CDR with `flatflow_msgs::encode`, the
-//! bytes the bag stores.
+//! [`Bus::raw_subscriber`] opens one typed subscriber per listed topic (its type chosen by
+//! `flatflow_msgs::topics::visit`) plus one listener on the namespace event service; it
+//! encodes each valid sample to CDR with `flatflow_msgs::encode`, the bytes the bag stores.
 //!
 //! # Files and clean-up
 //! iceoryx2 keeps shared memory (data segments, connections, dynamic service state) in
@@ -73,8 +72,8 @@
 //! its defaults. The service settings above are set explicitly either way.
 #![deny(missing_docs)]
 
-mod dispatch;
 mod ports;
+mod raw;
 
 pub use ports::{IceoryxPublisher, IceoryxRaw, IceoryxSubscriber};
 
@@ -230,7 +229,7 @@ impl IceoryxBus {
     }
 
     /// Opens (or creates) the publish-subscribe service of `topic` for payload `T`.
-    pub(crate) fn pubsub<T: dispatch::ShmMessage>(
+    pub(crate) fn pubsub<T: Message>(
         &self,
         topic: &str,
     ) -> Result<publish_subscribe::PortFactory<Ipc, T, ()>, BusError> {

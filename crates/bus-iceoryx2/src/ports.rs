@@ -1,103 +1,89 @@
 //! Publishers and subscribers of the iceoryx2 bus.
 
-use crate::dispatch::{check_finite, for_type, ForType, ReceivePort, SendPort, ShmMessage};
+use crate::raw::{check_finite, raw_port, ReceiveCdr};
 use crate::{backend, IceoryxBus, Ipc, QUEUE_DEPTH};
 use flatflow_bus::{BusError, Publisher, RawSample, RawSubscriber, Subscriber};
-use flatflow_msgs::{topics, Message, MsgError, Topic};
+use flatflow_msgs::{Message, MsgError, Topic};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as Iox2Publisher;
+use iceoryx2::port::subscriber::Subscriber as Iox2Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::BackpressureStrategy;
 use iceoryx2::service::port_factory::event;
-use std::marker::PhantomData;
 use std::time::{Duration, Instant};
 
 /// Publisher of the iceoryx2 bus.
-pub struct IceoryxPublisher<M> {
+pub struct IceoryxPublisher<M: Message> {
     bus: IceoryxBus,
     topic: &'static str,
-    port: Box<dyn SendPort>,
+    port: Iox2Publisher<Ipc, M, ()>,
     topic_notifier: Notifier<Ipc>,
     namespace_notifier: Notifier<Ipc>,
     seq: u64,
-    _m: PhantomData<fn(M)>,
 }
 
 /// Subscriber of the iceoryx2 bus.
-pub struct IceoryxSubscriber<M> {
+pub struct IceoryxSubscriber<M: Message> {
     topic: &'static str,
-    port: Box<dyn ReceivePort>,
+    port: Iox2Subscriber<Ipc, M, ()>,
     listener: Listener<Ipc>,
     rejected: Rejections,
-    _m: PhantomData<fn() -> M>,
 }
 
 /// Raw subscriber of the iceoryx2 bus: typed subscribers whose samples it encodes to CDR.
 pub struct IceoryxRaw {
-    ports: Vec<(&'static str, Box<dyn ReceivePort>)>,
+    ports: Vec<(&'static str, Box<dyn ReceiveCdr>)>,
     listener: Listener<Ipc>,
     rejected: Rejections,
     next: usize,
 }
 
-/// Builds the sending port of a topic.
-struct MakeSend<'a> {
-    bus: &'a IceoryxBus,
-    topic: &'a str,
+/// The sending port of `topic`: blocks on a full queue up to the bus's `block_timeout`, or
+/// drops for that subscriber at once with `drop_when_full`.
+fn send_port<M: Message>(
+    bus: &IceoryxBus,
+    topic: &str,
+) -> Result<Iox2Publisher<Ipc, M, ()>, BusError> {
+    let timeout = bus.options().block_timeout;
+    let drop_now = bus.options().drop_when_full;
+    let dropped = bus.drop_counter();
+    let give_up = move |info: &BackpressureInfo| {
+        if drop_now {
+            dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            BackpressureAction::DiscardData
+        } else if info.elapsed_time < timeout {
+            BackpressureAction::Retry
+        } else {
+            BackpressureAction::DiscardDataAndFail
+        }
+    };
+    bus.pubsub::<M>(topic)?
+        .publisher_builder()
+        .max_loaned_samples(1)
+        .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+        .set_backpressure_handler(give_up)
+        .create()
+        .map_err(|e| backend(format!("publisher on {topic}: {e}")))
 }
 
-impl ForType for MakeSend<'_> {
-    type Out = Box<dyn SendPort>;
-    fn build<T: ShmMessage>(self) -> Result<Self::Out, BusError> {
-        let timeout = self.bus.options().block_timeout;
-        let drop_now = self.bus.options().drop_when_full;
-        let dropped = self.bus.drop_counter();
-        let give_up = move |info: &BackpressureInfo| {
-            if drop_now {
-                dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                BackpressureAction::DiscardData
-            } else if info.elapsed_time < timeout {
-                BackpressureAction::Retry
-            } else {
-                BackpressureAction::DiscardDataAndFail
-            }
-        };
-        let port = self
-            .bus
-            .pubsub::<T>(self.topic)?
-            .publisher_builder()
-            .max_loaned_samples(1)
-            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
-            .set_backpressure_handler(give_up)
-            .create()
-            .map_err(|e| backend(format!("publisher on {}: {e}", self.topic)))?;
-        Ok(Box::new(port))
-    }
-}
-
-/// Builds the receiving port of a topic.
-struct MakeReceive<'a> {
-    bus: &'a IceoryxBus,
-    topic: &'a str,
-}
-
-impl ForType for MakeReceive<'_> {
-    type Out = Box<dyn ReceivePort>;
-    fn build<T: ShmMessage>(self) -> Result<Self::Out, BusError> {
-        let port = self
-            .bus
-            .pubsub::<T>(self.topic)?
-            .subscriber_builder()
-            .buffer_size(QUEUE_DEPTH)
-            .create()
-            .map_err(|e| backend(format!("subscriber on {}: {e}", self.topic)))?;
-        // Attach to the publishers already there now, not at the first receive, so that
-        // their full-queue blocking applies from the start.
-        port.update_connections()
-            .map_err(|e| backend(format!("connect subscriber on {}: {e}", self.topic)))?;
-        Ok(Box::new(port))
-    }
+/// The receiving port of `topic`, attached to the publishers already there.
+pub(crate) fn receive_port<M: Message>(
+    bus: &IceoryxBus,
+    topic: &str,
+) -> Result<Iox2Subscriber<Ipc, M, ()>, BusError> {
+    let port = bus
+        .pubsub::<M>(topic)?
+        .subscriber_builder()
+        .buffer_size(QUEUE_DEPTH)
+        .create()
+        .map_err(|e| backend(format!("subscriber on {topic}: {e}")))?;
+    // Attach to the publishers already there now, not at the first receive, so that their
+    // full-queue blocking applies from the start.
+    port.update_connections()
+        .map_err(|e| backend(format!("connect subscriber on {topic}: {e}")))?;
+    Ok(port)
 }
 
 fn notifier(service: event::PortFactory<Ipc>, what: &str) -> Result<Notifier<Ipc>, BusError> {
@@ -116,22 +102,26 @@ fn listener(service: event::PortFactory<Ipc>, what: &str) -> Result<Listener<Ipc
 
 impl<M: Message> IceoryxPublisher<M> {
     pub(crate) fn new(bus: &IceoryxBus, topic: Topic<M>) -> Result<Self, BusError> {
-        let port = for_type(
-            M::TYPE_NAME,
-            MakeSend {
-                bus,
-                topic: topic.name,
-            },
-        )?;
         Ok(Self {
             bus: bus.clone(),
             topic: topic.name,
-            port,
+            port: send_port(bus, topic.name)?,
             topic_notifier: notifier(bus.topic_event(topic.name)?, topic.name)?,
             namespace_notifier: notifier(bus.namespace_event()?, "the namespace")?,
             seq: 0,
-            _m: PhantomData,
         })
+    }
+
+    /// Loans a slot, writes `msg` into it and sends it.
+    fn send(&self, msg: M) -> Result<(), BusError> {
+        let slot = self
+            .port
+            .loan_uninit()
+            .map_err(|e| backend(format!("loan: {e}")))?;
+        slot.write_payload(msg)
+            .send()
+            .map_err(|e| backend(format!("send: {e}")))?;
+        Ok(())
     }
 
     fn notify(&self) -> Result<(), BusError> {
@@ -147,7 +137,7 @@ impl<M: Message> Publisher<M> for IceoryxPublisher<M> {
     fn publish(&mut self, mut msg: M) -> Result<(), BusError> {
         msg.header_mut().seq = self.seq;
         self.seq += 1;
-        let sent = self.port.send(&msg);
+        let sent = self.send(msg);
         if sent.is_err() {
             // A subscriber that never drains may belong to a crashed process: disconnect it.
             self.bus.cleanup_dead_nodes();
@@ -166,24 +156,21 @@ impl<M: Message> IceoryxSubscriber<M> {
     pub(crate) fn new(bus: &IceoryxBus, topic: Topic<M>) -> Result<Self, BusError> {
         Ok(Self {
             topic: topic.name,
-            port: for_type(
-                M::TYPE_NAME,
-                MakeReceive {
-                    bus,
-                    topic: topic.name,
-                },
-            )?,
+            port: receive_port(bus, topic.name)?,
             listener: listener(bus.topic_event(topic.name)?, topic.name)?,
             rejected: Rejections::default(),
-            _m: PhantomData,
         })
     }
 
     /// The next valid queued message; invalid ones are counted and skipped.
     fn take(&mut self) -> Result<Option<M>, BusError> {
-        let mut slot: Option<M> = None;
-        while self.port.receive_into(&mut slot)? {
-            let Some(msg) = slot.take() else { continue };
+        let receive = || {
+            self.port
+                .receive()
+                .map_err(|e| backend(format!("receive: {e}")))
+        };
+        while let Some(sample) = receive()? {
+            let msg = *sample.payload();
             match check_finite(&msg) {
                 Ok(()) => return Ok(Some(msg)),
                 Err(e) => self.rejected.reject(self.topic, &e),
@@ -215,12 +202,7 @@ impl IceoryxRaw {
     pub(crate) fn new(bus: &IceoryxBus, names: &[&'static str]) -> Result<Self, BusError> {
         let mut ports = Vec::with_capacity(names.len());
         for &name in names {
-            let info =
-                topics::info(name).ok_or_else(|| backend(format!("unknown topic {name}")))?;
-            ports.push((
-                name,
-                for_type(info.type_name, MakeReceive { bus, topic: name })?,
-            ));
+            ports.push((name, raw_port(bus, name)?));
         }
         let listener = listener(bus.namespace_event()?, "the namespace")?;
         Ok(Self {

@@ -1,5 +1,7 @@
-//! The conformance suite every backend passes: `conformance_suite!(make_bus_expr)` expands to
-//! the tests, run in the backend's own test module.
+//! The conformance suite every backend passes: each case is written once below, as a function
+//! generic over the [`Bus`], and `conformance_suite!(make_bus_expr)` turns every one of them
+//! into a `#[test]` in the backend's own test module (`conformance::<case>`), so a new case
+//! runs on every backend without being listed anywhere else.
 
 use crate::{Bus, Publisher, RawSubscriber, Subscriber};
 use flatflow_msgs::{decode, topics, Clock, Command, Message, ReferenceWindow, SeqStamp, Timing};
@@ -26,8 +28,36 @@ pub fn unique_namespace() -> String {
     )
 }
 
+/// Declares the cases once: each becomes a public generic function of this module, and the
+/// exported `conformance_suite!` instantiates all of them for a backend. (`$d` is a `$`
+/// passed in, so that the inner macro can have variables of its own.)
+macro_rules! cases {
+    ($d:tt $($(#[$attr:meta])* fn $name:ident<B: Bus>($bus:ident: B) $body:block)*) => {
+        $($(#[$attr])* pub fn $name<B: Bus>($bus: B) $body)*
+
+        /// Expands the conformance suite for a backend: one `#[test]` per case of
+        /// `flatflow_bus::conformance`, each on a fresh bus made by the given expression.
+        #[macro_export]
+        macro_rules! conformance_suite {
+            ($d make:expr) => {
+                mod conformance {
+                    #[allow(unused_imports)]
+                    use super::*;
+                    $(
+                        #[test]
+                        fn $name() {
+                            $crate::conformance::$name($d make);
+                        }
+                    )*
+                }
+            };
+        }
+    };
+}
+
+cases! { $
 /// Messages arrive in order, with the publisher's sequence numbers.
-pub fn delivery_and_order<B: Bus>(bus: B) {
+fn delivery_and_order<B: Bus>(bus: B) {
     let mut sub = bus.subscriber(topics::CLOCK).unwrap();
     let mut publ = bus.publisher(topics::CLOCK).unwrap();
     for t in 0..100 {
@@ -45,7 +75,7 @@ pub fn delivery_and_order<B: Bus>(bus: B) {
 }
 
 /// The largest message arrives intact.
-pub fn large_messages<B: Bus>(bus: B) {
+fn large_messages<B: Bus>(bus: B) {
     let mut sub = bus.subscriber(topics::REFERENCE_RAW).unwrap();
     let mut publ = bus.publisher(topics::REFERENCE_RAW).unwrap();
     let mut w = ReferenceWindow {
@@ -63,7 +93,7 @@ pub fn large_messages<B: Bus>(bus: B) {
 }
 
 /// Every subscriber gets every message; the raw subscriber gets the CDR bytes.
-pub fn several_subscribers<B: Bus>(bus: B) {
+fn several_subscribers<B: Bus>(bus: B) {
     let mut a = bus.subscriber(topics::CLOCK).unwrap();
     let mut b = bus.subscriber(topics::CLOCK).unwrap();
     let mut raw = bus
@@ -81,7 +111,7 @@ pub fn several_subscribers<B: Bus>(bus: B) {
 }
 
 /// A subscriber created after a publish does not see it, but sees what follows.
-pub fn late_joiner<B: Bus>(bus: B) {
+fn late_joiner<B: Bus>(bus: B) {
     let mut publ = bus.publisher(topics::CLOCK).unwrap();
     let mut early = bus.subscriber(topics::CLOCK).unwrap();
     publ.publish(clock(1)).unwrap();
@@ -92,7 +122,7 @@ pub fn late_joiner<B: Bus>(bus: B) {
 }
 
 /// A subscriber that disappears does not disturb the publisher or the others.
-pub fn vanished_subscriber<B: Bus>(bus: B) {
+fn vanished_subscriber<B: Bus>(bus: B) {
     let mut publ = bus.publisher(topics::CLOCK).unwrap();
     let gone = bus.subscriber(topics::CLOCK).unwrap();
     let mut kept = bus.subscriber(topics::CLOCK).unwrap();
@@ -108,7 +138,7 @@ pub fn vanished_subscriber<B: Bus>(bus: B) {
 
 /// Several publishers on one topic: every message arrives, each publisher numbers its own
 /// messages from 0, and each publisher's messages keep their order.
-pub fn several_publishers<B: Bus>(bus: B) {
+fn several_publishers<B: Bus>(bus: B) {
     let mut sub = bus.subscriber(topics::CLOCK).unwrap();
     let mut a = bus.publisher(topics::CLOCK).unwrap();
     let mut b = bus.publisher(topics::CLOCK).unwrap();
@@ -135,7 +165,7 @@ pub fn several_publishers<B: Bus>(bus: B) {
 
 /// A publisher that disappears while a subscriber waits: what it sent is delivered, then the
 /// wait ends in a timeout (not an error, not a panic), and a new publisher is heard again.
-pub fn vanished_publisher<B: Bus>(bus: B) {
+fn vanished_publisher<B: Bus>(bus: B) {
     let mut sub = bus.subscriber(topics::CLOCK).unwrap();
     let mut publ = bus.publisher(topics::CLOCK).unwrap();
     publ.publish(clock(1)).unwrap();
@@ -161,7 +191,7 @@ pub fn vanished_publisher<B: Bus>(bus: B) {
 
 /// The raw subscriber hears every listed topic, labels each sample with its topic, and
 /// ignores topics it did not list.
-pub fn raw_several_topics<B: Bus>(bus: B) {
+fn raw_several_topics<B: Bus>(bus: B) {
     let mut raw = bus
         .raw_subscriber(&[topics::CLOCK.name, topics::COMMAND.name])
         .unwrap();
@@ -193,7 +223,7 @@ pub fn raw_several_topics<B: Bus>(bus: B) {
 }
 
 /// Lock-step between two threads (tick out, answer back) loses nothing and keeps order.
-pub fn lock_step_round_trip<B: Bus>(bus: B) {
+fn lock_step_round_trip<B: Bus>(bus: B) {
     const TICKS: u64 = 200;
     let mut ticks_in = bus.subscriber(topics::CLOCK).unwrap();
     let mut answers = bus.publisher(topics::COMMAND).unwrap();
@@ -226,55 +256,9 @@ pub fn lock_step_round_trip<B: Bus>(bus: B) {
 }
 
 /// `Message` is implemented consistently (a sanity check the suite relies on).
-pub fn header_access<M: Message + Default>() {
-    let mut m = M::default();
+fn header_access<B: Bus>(_bus: B) {
+    let mut m = Command::default();
     m.header_mut().seq = 9;
     assert_eq!(m.header().seq, 9);
 }
-
-/// Expands the conformance suite for a backend.
-#[macro_export]
-macro_rules! conformance_suite {
-    ($make:expr) => {
-        #[test]
-        fn conformance_delivery_and_order() {
-            $crate::conformance::delivery_and_order($make);
-        }
-        #[test]
-        fn conformance_large_messages() {
-            $crate::conformance::large_messages($make);
-        }
-        #[test]
-        fn conformance_several_subscribers() {
-            $crate::conformance::several_subscribers($make);
-        }
-        #[test]
-        fn conformance_late_joiner() {
-            $crate::conformance::late_joiner($make);
-        }
-        #[test]
-        fn conformance_vanished_subscriber() {
-            $crate::conformance::vanished_subscriber($make);
-        }
-        #[test]
-        fn conformance_several_publishers() {
-            $crate::conformance::several_publishers($make);
-        }
-        #[test]
-        fn conformance_vanished_publisher() {
-            $crate::conformance::vanished_publisher($make);
-        }
-        #[test]
-        fn conformance_raw_several_topics() {
-            $crate::conformance::raw_several_topics($make);
-        }
-        #[test]
-        fn conformance_lock_step_round_trip() {
-            $crate::conformance::lock_step_round_trip($make);
-        }
-        #[test]
-        fn conformance_header_access() {
-            $crate::conformance::header_access::<flatflow_msgs::Command>();
-        }
-    };
 }

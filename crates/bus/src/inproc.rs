@@ -148,5 +148,5 @@ impl RawSubscriber for InProcRaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    crate::conformance_suite!(InProcBus::new());
+    conformance_suite!(InProcBus::new());
 }

@@ -1,11 +1,13 @@
 //! The bus: how services exchange typed messages, behind one small interface.
 //!
-//! Backends: [`inproc::InProcBus`] (threads of one process). The interface is shaped for the
-//! shared-memory and network backends too: typed publishers and subscribers per topic, an
+//! Backends: [`inproc::InProcBus`] (threads of one process, here), `flatflow-bus-iceoryx2`
+//! (processes of one host, shared memory) and `flatflow-bus-zenoh` (processes anywhere, TCP),
+//! all passing [`conformance`]. The interface: typed publishers and subscribers per topic, an
 //! untyped subscriber over many topics for the logger, sequence numbers filled in on publish,
 //! and malformed input counted at the receiver instead of crashing it.
 #![deny(missing_docs)]
 
+#[macro_use]
 pub mod conformance;
 pub mod inproc;
 pub mod latency;

@@ -86,6 +86,11 @@ impl Default for FmpcConfig {
 }
 
 impl FmpcConfig {
+    /// Reference points needed per tick: the current one plus the horizon.
+    pub fn window_len(&self) -> usize {
+        self.horizon + 1
+    }
+
     /// Checks ranges.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let h = self.horizon as f64;

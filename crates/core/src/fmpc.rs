@@ -7,9 +7,11 @@
 //! and built once. Unconstrained, its optimum is a fixed linear gain. With input limits
 //! (beyond the paper), each axis bounds the linearized command c_k = tau * v_k + s_k[j]
 //! (tilt ~ (tau_theta * xddd + xdd) / g, vertical speed = tau_z * zdd + zd, yaw rate = psid);
-//! in the variables W = c the bounds are a plain box, solved by Clarabel, which is called only
-//! when the closed-form optimum violates a bound and the previous tick's active set, re-solved
-//! with its bounds as equalities, fails the KKT conditions (both checks are exact).
+//! in the variables W = c the bounds are a plain box. Each tick an axis tries, in order: the
+//! closed-form optimum (kept if it violates no bound); the previous tick's active set shifted
+//! by one tick and refined by a few primal-dual active-set updates, each an exact solve with
+//! the active bounds as equalities (kept if every KKT condition holds); Clarabel. The first two
+//! are exact optima when accepted, not approximations.
 
 use crate::config::FmpcConfig;
 use crate::flatness::{inverse_input_map, FlatInput, FlatState, Input};
@@ -182,9 +184,9 @@ impl Fmpc {
         self.cfg.horizon
     }
 
-    /// Reference points needed per tick: the current one plus the horizon.
+    /// Reference points needed per tick ([`FmpcConfig::window_len`]).
     pub fn window_len(&self) -> usize {
-        self.cfg.horizon + 1
+        self.cfg.window_len()
     }
 
     /// One tick: flat state estimate `z` and reference `window` (window[k] at t + k dt,

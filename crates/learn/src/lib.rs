@@ -1,5 +1,6 @@
 //! Learned reference shaping (paper Section 4.3): the dataset extracted from recorded FMPC
-//! flights, the DNN and DenseNet of Section 5.2 trained with candle, and their export to ONNX.
+//! flights, the DNN and DenseNet of Section 5.2 trained with candle, and their export to ONNX
+//! (running an exported model is `flatflow-infer`'s, which the shaper service uses alone).
 //!
 //! The network learns the *inverse* dynamics of the closed loop "FMPC + vehicle": given the
 //! flat state `z_t` the vehicle is in and the flat state `z_{t+1}` it should be in one control
@@ -13,7 +14,6 @@
 #![deny(missing_docs)]
 
 pub mod dataset;
-pub mod features;
 pub mod net;
 pub mod norm;
 pub mod onnx;
@@ -22,6 +22,8 @@ pub mod train;
 
 pub use dataset::{Dataset, Sample, StateSource};
 pub use features::{FlatXY, INPUT_DIM, N_AHEAD, OUTPUT_DIM};
+/// The network's input and label vectors (shared with the shaper: `flatflow-infer`).
+pub use flatflow_infer::features;
 pub use net::{Arch, Layer, Weights};
 pub use norm::Norm;
 pub use train::{train, EpochStats, TrainConfig, TrainOutcome};
@@ -58,9 +60,6 @@ pub enum LearnError {
     /// The training framework failed.
     #[error("candle: {0}")]
     Candle(#[from] candle_core::Error),
-    /// The ONNX model could not be built, loaded or run.
-    #[error("onnx: {0}")]
-    Onnx(String),
     /// The loss plot could not be drawn.
     #[error("plot {path}: {reason}")]
     Plot {

@@ -55,11 +55,13 @@ macro_rules! message {
 }
 
 mod codec;
+pub mod graph;
 mod system;
 mod types;
 pub mod viz;
 
 pub use codec::{decode, decode_any, encode, encode_into, MsgError, CDR_LE_HEADER};
+pub use graph::{service_bit, topics, ServiceKind, ServiceSpec};
 pub use system::*;
 pub use types::*;
 
@@ -67,9 +69,24 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::fmt::Debug;
 use std::marker::PhantomData;
 
+/// What the transports need of a message type besides [`Message`]'s own items: with feature
+/// `iceoryx2`, its shared-memory layout (`ZeroCopySend`, derived on every message type);
+/// without it, nothing.
+#[cfg(feature = "iceoryx2")]
+pub trait Transportable: iceoryx2::prelude::ZeroCopySend {}
+#[cfg(feature = "iceoryx2")]
+impl<T: iceoryx2::prelude::ZeroCopySend> Transportable for T {}
+/// What the transports need of a message type besides [`Message`]'s own items: with feature
+/// `iceoryx2`, its shared-memory layout (`ZeroCopySend`, derived on every message type);
+/// without it, nothing.
+#[cfg(not(feature = "iceoryx2"))]
+pub trait Transportable {}
+#[cfg(not(feature = "iceoryx2"))]
+impl<T> Transportable for T {}
+
 /// A bus message: fixed size, plain data, with a schema and a header.
 pub trait Message:
-    Copy + Send + Sync + 'static + Serialize + DeserializeOwned + PartialEq + Debug
+    Copy + Send + Sync + 'static + Serialize + DeserializeOwned + PartialEq + Debug + Transportable
 {
     /// ROS 2 type name, e.g. `flatflow_msgs/msg/Measurement`.
     const TYPE_NAME: &'static str;
@@ -120,92 +137,6 @@ impl<M> Clone for Topic<M> {
     }
 }
 impl<M> Copy for Topic<M> {}
-
-/// The topics of the pipeline. ARCHITECTURE.md lists producer, consumers and rate of each.
-pub mod topics {
-    use super::*;
-    /// Noisy measurements from the plant, 100 Hz.
-    pub const MEASUREMENT: Topic<Measurement> = Topic::new("/plant/measurement");
-    /// Ground truth from the plant (evaluation only), 100 Hz.
-    pub const TRUE_STATE: Topic<TrueState> = Topic::new("/plant/true_state");
-    /// Control-tick clock from the plant, 10 Hz.
-    pub const CLOCK: Topic<Clock> = Topic::new("/plant/clock");
-    /// Estimated flat state, 100 Hz.
-    pub const FLAT_STATE: Topic<FlatState> = Topic::new("/estimator/flat_state");
-    /// Raw minimum-snap reference window, 10 Hz.
-    pub const REFERENCE_RAW: Topic<ReferenceWindow> = Topic::new("/reference/raw");
-    /// Reference window after the shaper, the one the controller follows, 10 Hz.
-    pub const REFERENCE_SHAPED: Topic<ReferenceWindow> = Topic::new("/reference/shaped");
-    /// Command to the vehicle, 10 Hz.
-    pub const COMMAND: Topic<Command> = Topic::new("/controller/command");
-    /// Deterministic controller diagnostics, 10 Hz.
-    pub const CONTROLLER_DIAG: Topic<ControllerDiag> = Topic::new("/controller/diagnostics");
-    /// Wall-clock timing of the controller, 10 Hz; excluded from determinism checks.
-    pub const TIMING: Topic<Timing> = Topic::new("/diag/timing");
-    /// Real-time diagnostics from the plant (real-time mode only), 10 Hz; wall clock.
-    pub const REALTIME: Topic<RealtimeDiag> = Topic::new("/plant/realtime");
-    /// End-of-run publication counts, one per service.
-    pub const REPORT: Topic<Report> = Topic::new("/system/report");
-    /// Start-up handshake (not recorded).
-    pub const HELLO: Topic<Hello> = Topic::new("/system/hello");
-
-    /// Every pipeline topic with its type name and schema, as the logger records them.
-    pub const ALL: [TopicInfo; 11] = [
-        TopicInfo::of(MEASUREMENT),
-        TopicInfo::of(TRUE_STATE),
-        TopicInfo::of(CLOCK),
-        TopicInfo::of(FLAT_STATE),
-        TopicInfo::of(REFERENCE_RAW),
-        TopicInfo::of(REFERENCE_SHAPED),
-        TopicInfo::of(COMMAND),
-        TopicInfo::of(CONTROLLER_DIAG),
-        TopicInfo::of(TIMING),
-        TopicInfo::of(REPORT),
-        TopicInfo::of(REALTIME),
-    ];
-
-    /// Topics whose content depends on the wall clock; determinism checks skip them.
-    pub const WALL_CLOCK_TOPICS: [&str; 2] = [TIMING.name, REALTIME.name];
-
-    /// Looks a topic up by name.
-    pub fn info(name: &str) -> Option<&'static TopicInfo> {
-        ALL.iter().find(|t| t.name == name)
-    }
-
-    /// Something done with a topic's message type, chosen at run time by the topic's name.
-    pub trait Visit {
-        /// What it gives.
-        type Out;
-        /// Does it for the typed topic.
-        fn visit<M: Message>(self, topic: Topic<M>) -> Self::Out;
-    }
-
-    /// Calls `v` with the typed topic called `name` (one of [`ALL`]); `None` for another
-    /// name. The one place that maps a topic name to its type.
-    pub fn visit<V: Visit>(name: &str, v: V) -> Option<V::Out> {
-        macro_rules! each {
-            ($($t:ident),*) => {
-                $(if name == $t.name {
-                    return Some(v.visit($t));
-                })*
-            };
-        }
-        each!(
-            MEASUREMENT,
-            TRUE_STATE,
-            CLOCK,
-            FLAT_STATE,
-            REFERENCE_RAW,
-            REFERENCE_SHAPED,
-            COMMAND,
-            CONTROLLER_DIAG,
-            TIMING,
-            REPORT,
-            REALTIME
-        );
-        None
-    }
-}
 
 /// Untyped description of a topic: what a logger or a replayer needs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -28,24 +28,6 @@ pub fn name_str(bytes: &[u8]) -> &str {
     std::str::from_utf8(&bytes[..end]).unwrap_or("")
 }
 
-/// The services of a run, in the order of the bits of [`Hello::heard`].
-pub const SERVICE_NAMES: [&str; 6] = [
-    "logger",
-    "estimator",
-    "reference",
-    "shaper",
-    "controller",
-    "plant",
-];
-
-/// The [`Hello::heard`] bit of a service name (0 for a name not in [`SERVICE_NAMES`]).
-pub fn service_bit(name: &str) -> u8 {
-    SERVICE_NAMES
-        .iter()
-        .position(|&n| n == name)
-        .map_or(0, |i| 1 << i)
-}
-
 /// A service announcing itself at start-up, with whom it has heard from.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -56,7 +38,7 @@ pub struct Hello {
     pub header: SeqStamp,
     /// Service name.
     pub service: [u8; SERVICE_NAME_LEN],
-    /// Bit per service ([`service_bit`]) the sender has received a hello from.
+    /// Bit per service ([`crate::service_bit`]) the sender has received a hello from.
     pub heard: u8,
     /// 1 in the plant's last hello: everyone has heard everyone, the run starts.
     pub go: u8,
@@ -142,6 +124,7 @@ message!(Report, schema!("Report.msg", "TopicCount"), |_m| Vec::new());
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::service_bit;
 
     #[test]
     fn names_round_trip_and_reports_list_their_topics() {

@@ -1,16 +1,17 @@
-//! What every flatflow service shares: conversions between bus messages and the maths types,
-//! the lock-step timeout, the common error type and the end-of-run rule.
+//! What every flatflow service shares: its endpoints made through the registry and counted for
+//! the end-of-run report ([`Endpoints`]), conversions between bus messages and the maths
+//! types, the lock-step timeout and the common error type.
 #![deny(missing_docs)]
+
+mod endpoints;
+
+pub use endpoints::{Counted, Endpoints};
 
 use flatflow_bus::BusError;
 use flatflow_core::flatness::{FlatState, Input};
 use flatflow_core::trajectory::RefSample;
 use flatflow_msgs as msg;
 use std::time::Duration;
-
-/// Names of the services that publish (the logger expects a report from each).
-pub const PUBLISHING_SERVICES: [&str; 5] =
-    ["plant", "estimator", "reference", "shaper", "controller"];
 
 /// How long a service that must also watch for the END clock waits for its main input
 /// before looking again (estimator, shaper): after the last input, the END is noticed this

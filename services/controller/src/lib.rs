@@ -9,9 +9,23 @@ use flatflow_core::flatness::{FlatState, Input};
 use flatflow_core::fmpc::{Fmpc, FmpcError, FmpcStep, Outcome};
 use flatflow_core::pd::Pd;
 use flatflow_core::trajectory::RefSample;
-use flatflow_msgs::{self as msg, topics, SeqStamp};
-use flatflow_service::{flat_from_msg, input_to_msg, window_samples, ServiceError, ServiceOptions};
+use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind};
+use flatflow_service::{
+    flat_from_msg, input_to_msg, window_samples, Counted, Endpoints, ServiceError, ServiceOptions,
+};
 use std::time::{Duration, Instant};
+
+/// Reference points PD needs per tick: the current one.
+const PD_WINDOW_LEN: usize = 1;
+
+/// Reference points per tick the law of `cfg` needs, without building it (the reference
+/// generator's window length).
+pub fn window_len(cfg: &RunConfig) -> usize {
+    match cfg.controller.kind {
+        ControllerKind::Fmpc => cfg.controller.fmpc.window_len(),
+        ControllerKind::Pd => PD_WINDOW_LEN,
+    }
+}
 
 /// The control law.
 pub enum Law {
@@ -51,7 +65,7 @@ impl Law {
     pub fn window_len(&self) -> usize {
         match self {
             Law::Fmpc(f) => f.window_len(),
-            Law::Pd(_) => 1,
+            Law::Pd(_) => PD_WINDOW_LEN,
         }
     }
 
@@ -123,10 +137,10 @@ pub struct ControllerService<B: Bus> {
     clock_sub: B::Sub<msg::Clock>,
     flat_sub: B::Sub<msg::FlatState>,
     ref_sub: B::Sub<msg::ReferenceWindow>,
-    cmd_pub: B::Pub<msg::Command>,
-    diag_pub: B::Pub<msg::ControllerDiag>,
-    timing_pub: B::Pub<msg::Timing>,
-    report_pub: B::Pub<msg::Report>,
+    cmd_pub: Counted<B::Pub<msg::Command>>,
+    diag_pub: Counted<B::Pub<msg::ControllerDiag>>,
+    timing_pub: Counted<B::Pub<msg::Timing>>,
+    endpoints: Endpoints<B>,
     opts: ServiceOptions,
     /// Real time: ticks skipped because fresh inputs did not arrive in time.
     skipped_ticks: u64,
@@ -139,16 +153,17 @@ impl<B: Bus> ControllerService<B> {
             service: "controller",
             what: e.to_string(),
         })?;
+        let mut e = Endpoints::new(bus, ServiceKind::Controller)?;
         Ok(Self {
             law,
             rate_hz: cfg.controller.rate_hz,
-            clock_sub: bus.subscriber(topics::CLOCK)?,
-            flat_sub: bus.subscriber(topics::FLAT_STATE)?,
-            ref_sub: bus.subscriber(topics::REFERENCE_SHAPED)?,
-            cmd_pub: bus.publisher(topics::COMMAND)?,
-            diag_pub: bus.publisher(topics::CONTROLLER_DIAG)?,
-            timing_pub: bus.publisher(topics::TIMING)?,
-            report_pub: bus.publisher(topics::REPORT)?,
+            clock_sub: e.subscriber(topics::CLOCK)?,
+            flat_sub: e.subscriber(topics::FLAT_STATE)?,
+            ref_sub: e.subscriber(topics::REFERENCE_SHAPED)?,
+            cmd_pub: e.publisher(topics::COMMAND)?,
+            diag_pub: e.publisher(topics::CONTROLLER_DIAG)?,
+            timing_pub: e.publisher(topics::TIMING)?,
+            endpoints: e,
             opts,
             skipped_ticks: 0,
         })
@@ -179,16 +194,7 @@ impl<B: Bus> ControllerService<B> {
                         "controller skipped ticks to keep up with real time"
                     );
                 }
-                let counts = [
-                    (topics::COMMAND.name, self.cmd_pub.published()),
-                    (topics::CONTROLLER_DIAG.name, self.diag_pub.published()),
-                    (topics::TIMING.name, self.timing_pub.published()),
-                ];
-                self.report_pub.publish(msg::Report::new(
-                    "controller",
-                    c.header.stamp_ns,
-                    &counts,
-                ))?;
+                self.endpoints.report(c.header.stamp_ns)?;
                 return Ok(self.cmd_pub.published());
             }
             self.tick(c.tick, c.header.stamp_ns)?;

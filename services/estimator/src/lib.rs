@@ -5,8 +5,8 @@ use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::RunConfig;
 use flatflow_core::dynamics::Measured;
 use flatflow_core::estimator::{Estimator, EstimatorTuning};
-use flatflow_msgs::{self as msg, topics, Message};
-use flatflow_service::{flat_to_msg, ServiceError, ServiceOptions, END_POLL};
+use flatflow_msgs::{self as msg, topics, Message, ServiceKind};
+use flatflow_service::{flat_to_msg, Counted, Endpoints, ServiceError, ServiceOptions, END_POLL};
 use std::time::Duration;
 
 /// What the estimator did.
@@ -25,8 +25,8 @@ pub struct EstimatorService<B: Bus> {
     est: Estimator,
     meas_sub: B::Sub<msg::Measurement>,
     clock_sub: B::Sub<msg::Clock>,
-    flat_pub: B::Pub<msg::FlatState>,
-    report_pub: B::Pub<msg::Report>,
+    flat_pub: Counted<B::Pub<msg::FlatState>>,
+    endpoints: Endpoints<B>,
     opts: ServiceOptions,
     last_stamp: Option<u64>,
     stats: EstimatorStats,
@@ -35,12 +35,13 @@ pub struct EstimatorService<B: Bus> {
 impl<B: Bus> EstimatorService<B> {
     /// Creates the endpoints; the filter assumes the vehicle file's noise levels.
     pub fn new(bus: &B, cfg: &RunConfig, opts: ServiceOptions) -> Result<Self, ServiceError> {
+        let mut e = Endpoints::new(bus, ServiceKind::Estimator)?;
         Ok(Self {
             est: Estimator::new(EstimatorTuning::for_noise(cfg.vehicle.noise)),
-            meas_sub: bus.subscriber(topics::MEASUREMENT)?,
-            clock_sub: bus.subscriber(topics::CLOCK)?,
-            flat_pub: bus.publisher(topics::FLAT_STATE)?,
-            report_pub: bus.publisher(topics::REPORT)?,
+            meas_sub: e.subscriber(topics::MEASUREMENT)?,
+            clock_sub: e.subscriber(topics::CLOCK)?,
+            flat_pub: e.publisher(topics::FLAT_STATE)?,
+            endpoints: e,
             opts,
             last_stamp: None,
             stats: EstimatorStats::default(),
@@ -60,9 +61,7 @@ impl<B: Bus> EstimatorService<B> {
             }
             if let (Some(end), Some(last)) = (end_stamp, self.last_stamp) {
                 if last >= end {
-                    let counts = [(topics::FLAT_STATE.name, self.flat_pub.published())];
-                    self.report_pub
-                        .publish(msg::Report::new("estimator", end, &counts))?;
+                    self.endpoints.report(end)?;
                     return Ok(self.stats);
                 }
             }

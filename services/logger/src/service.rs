@@ -4,7 +4,7 @@
 
 use crate::{Recorder, RecorderError, RecorderStats};
 use flatflow_bus::{Bus, BusError, RawSubscriber};
-use flatflow_msgs::{decode, topics, Report};
+use flatflow_msgs::{decode, topics, Report, ServiceKind};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -62,9 +62,11 @@ pub struct LoggerService<B: Bus> {
 }
 
 impl<B: Bus> LoggerService<B> {
-    /// Subscribes to every topic of `topics::ALL`; records into `recorder`.
+    /// Subscribes to every topic the registry says the logger consumes (every recorded
+    /// one); records into `recorder`.
     pub fn new(bus: &B, recorder: Recorder) -> Result<Self, LoggerError> {
-        let names: Vec<&'static str> = topics::ALL.iter().map(|t| t.name).collect();
+        let consumes = ServiceKind::Logger.spec().consumes;
+        let names: Vec<&'static str> = consumes.iter().map(|t| t.name).collect();
         Ok(Self {
             raw: bus.raw_subscriber(&names)?,
             recorder,

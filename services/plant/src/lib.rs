@@ -11,8 +11,8 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::dynamics::{Measured, Truth, Vehicle};
 use flatflow_core::flatness::Input;
 use flatflow_core::trajectory::Trajectory;
-use flatflow_msgs::{self as msg, topics, SeqStamp};
-use flatflow_service::{input_from_msg, ServiceError, ServiceOptions};
+use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind};
+use flatflow_service::{input_from_msg, Counted, Endpoints, ServiceError, ServiceOptions};
 
 /// What the plant did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -30,12 +30,12 @@ pub struct PlantStats {
 /// The plant, with its bus endpoints created (ready for the run).
 pub struct Plant<B: Bus> {
     vehicle: Vehicle,
-    meas_pub: B::Pub<msg::Measurement>,
-    truth_pub: B::Pub<msg::TrueState>,
-    clock_pub: B::Pub<msg::Clock>,
+    meas_pub: Counted<B::Pub<msg::Measurement>>,
+    truth_pub: Counted<B::Pub<msg::TrueState>>,
+    clock_pub: Counted<B::Pub<msg::Clock>>,
     cmd_sub: B::Sub<msg::Command>,
-    report_pub: B::Pub<msg::Report>,
-    rt_pub: Option<B::Pub<msg::RealtimeDiag>>,
+    rt_pub: Option<Counted<B::Pub<msg::RealtimeDiag>>>,
+    endpoints: Endpoints<B>,
     n_ticks: u64,
     meas_per_tick: u64,
     steps_per_meas: u64,
@@ -68,17 +68,18 @@ impl<B: Bus> Plant<B> {
     ) -> Result<Self, ServiceError> {
         let v = &cfg.vehicle;
         let meas_per_tick = (v.measurement_hz / cfg.controller.rate_hz).round() as u64;
+        let mut e = Endpoints::new(bus, ServiceKind::Plant)?;
         Ok(Self {
             vehicle: Vehicle::new(v, start.0, start.1, cfg.seed),
-            meas_pub: bus.publisher(topics::MEASUREMENT)?,
-            truth_pub: bus.publisher(topics::TRUE_STATE)?,
-            clock_pub: bus.publisher(topics::CLOCK)?,
-            cmd_sub: bus.subscriber(topics::COMMAND)?,
-            report_pub: bus.publisher(topics::REPORT)?,
+            meas_pub: e.publisher(topics::MEASUREMENT)?,
+            truth_pub: e.publisher(topics::TRUE_STATE)?,
+            clock_pub: e.publisher(topics::CLOCK)?,
+            cmd_sub: e.subscriber(topics::COMMAND)?,
             rt_pub: opts
                 .realtime
-                .map(|_| bus.publisher(topics::REALTIME))
+                .map(|_| e.publisher(topics::REALTIME))
                 .transpose()?,
+            endpoints: e,
             n_ticks,
             meas_per_tick,
             steps_per_meas: (v.physics_hz / v.measurement_hz).round() as u64,
@@ -120,16 +121,7 @@ impl<B: Bus> Plant<B> {
             phase: msg::PHASE_END,
         };
         self.clock_pub.publish(end)?;
-        let mut counts = vec![
-            (topics::MEASUREMENT.name, self.meas_pub.published()),
-            (topics::TRUE_STATE.name, self.truth_pub.published()),
-            (topics::CLOCK.name, self.clock_pub.published()),
-        ];
-        if let Some(p) = &self.rt_pub {
-            counts.push((topics::REALTIME.name, p.published()));
-        }
-        self.report_pub
-            .publish(msg::Report::new("plant", end.header.stamp_ns, &counts))?;
+        self.endpoints.report(end.header.stamp_ns)?;
         Ok(self.stats)
     }
 

@@ -7,8 +7,8 @@
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
-use flatflow_msgs::{self as msg, topics, SeqStamp, MAX_REF_POINTS};
-use flatflow_service::{ref_to_msg, tick_ns, ServiceError, ServiceOptions};
+use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind, MAX_REF_POINTS};
+use flatflow_service::{ref_to_msg, tick_ns, Counted, Endpoints, ServiceError, ServiceOptions};
 
 /// The reference service, endpoints created.
 pub struct ReferenceService<B: Bus> {
@@ -19,8 +19,8 @@ pub struct ReferenceService<B: Bus> {
     /// The next tick without a published window (None before the first clock).
     next: Option<u64>,
     clock_sub: B::Sub<msg::Clock>,
-    ref_pub: B::Pub<msg::ReferenceWindow>,
-    report_pub: B::Pub<msg::Report>,
+    ref_pub: Counted<B::Pub<msg::ReferenceWindow>>,
+    endpoints: Endpoints<B>,
     opts: ServiceOptions,
 }
 
@@ -42,15 +42,16 @@ impl<B: Bus> ReferenceService<B> {
                 what: format!("window length {len} not in 1..={MAX_REF_POINTS}"),
             });
         }
+        let mut e = Endpoints::new(bus, ServiceKind::Reference)?;
         Ok(Self {
             traj,
             dt,
             len,
             ticks,
             next: None,
-            clock_sub: bus.subscriber(topics::CLOCK)?,
-            ref_pub: bus.publisher(topics::REFERENCE_RAW)?,
-            report_pub: bus.publisher(topics::REPORT)?,
+            clock_sub: e.subscriber(topics::CLOCK)?,
+            ref_pub: e.publisher(topics::REFERENCE_RAW)?,
+            endpoints: e,
             opts,
         })
     }
@@ -98,14 +99,8 @@ impl<B: Bus> ReferenceService<B> {
                 });
             };
             if c.phase == msg::PHASE_END {
-                let n = self.ref_pub.published();
-                let counts = [(topics::REFERENCE_RAW.name, n)];
-                self.report_pub.publish(msg::Report::new(
-                    "reference",
-                    c.header.stamp_ns,
-                    &counts,
-                ))?;
-                return Ok(n);
+                self.endpoints.report(c.header.stamp_ns)?;
+                return Ok(self.ref_pub.published());
             }
             self.publish_through(&c)?;
         }

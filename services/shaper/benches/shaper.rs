@@ -4,8 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use flatflow_core::config::ShaperKind;
-use flatflow_learn::onnx::OnnxNet;
-use flatflow_learn::INPUT_DIM;
+use flatflow_infer::{OnnxNet, INPUT_DIM};
 use flatflow_msgs::{RefPoint, ReferenceWindow, SeqStamp};
 use flatflow_shaper::{model_path, LearnedShaper, Shaper};
 use std::hint::black_box;

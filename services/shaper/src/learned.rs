@@ -10,9 +10,8 @@
 //! (`crates/core/src/fmpc.rs`), and the learned offsets have no derivative model.
 
 use crate::{Shaper, ShaperError, ShaperStats};
-use flatflow_learn::features::{absolute_outputs, input_vector, FlatXY};
-use flatflow_learn::onnx::OnnxNet;
-use flatflow_learn::{INPUT_DIM, N_AHEAD, OUTPUT_DIM};
+use flatflow_infer::features::{absolute_outputs, input_vector, FlatXY};
+use flatflow_infer::{OnnxNet, INPUT_DIM, N_AHEAD, OUTPUT_DIM};
 use flatflow_msgs::{self as msg, RefPoint};
 use std::collections::VecDeque;
 use std::path::Path;

@@ -9,8 +9,8 @@ pub use learned::{average_overlapping, LearnedShaper, Predictor, MAX_OFFSET_M};
 
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::ShaperKind;
-use flatflow_msgs::{self as msg, topics};
-use flatflow_service::{ServiceError, ServiceOptions, END_POLL};
+use flatflow_msgs::{self as msg, topics, ServiceKind};
+use flatflow_service::{Counted, Endpoints, ServiceError, ServiceOptions, END_POLL};
 use std::path::{Path, PathBuf};
 
 /// A reference shaper: turns the raw window into the one the controller follows.
@@ -65,7 +65,8 @@ pub fn model_file(kind: ShaperKind) -> Option<&'static str> {
     }
 }
 
-/// The models directory: `./models` when it holds the model, else the one of this source tree.
+/// The model file of `kind` (None for `none`): `models/<file>` under the working directory
+/// when it exists there, else the one in this source tree's `models/`.
 pub fn model_path(kind: ShaperKind) -> Option<PathBuf> {
     let file = model_file(kind)?;
     let local = Path::new("models").join(file);
@@ -104,20 +105,21 @@ pub struct ShaperService<B: Bus, S: Shaper> {
     shaper: S,
     raw_sub: B::Sub<msg::ReferenceWindow>,
     clock_sub: B::Sub<msg::Clock>,
-    out_pub: B::Pub<msg::ReferenceWindow>,
-    report_pub: B::Pub<msg::Report>,
+    out_pub: Counted<B::Pub<msg::ReferenceWindow>>,
+    endpoints: Endpoints<B>,
     opts: ServiceOptions,
 }
 
 impl<B: Bus, S: Shaper> ShaperService<B, S> {
     /// Creates the endpoints.
     pub fn new(bus: &B, shaper: S, opts: ServiceOptions) -> Result<Self, ServiceError> {
+        let mut e = Endpoints::new(bus, ServiceKind::Shaper)?;
         Ok(Self {
             shaper,
-            raw_sub: bus.subscriber(topics::REFERENCE_RAW)?,
-            clock_sub: bus.subscriber(topics::CLOCK)?,
-            out_pub: bus.publisher(topics::REFERENCE_SHAPED)?,
-            report_pub: bus.publisher(topics::REPORT)?,
+            raw_sub: e.subscriber(topics::REFERENCE_RAW)?,
+            clock_sub: e.subscriber(topics::CLOCK)?,
+            out_pub: e.publisher(topics::REFERENCE_SHAPED)?,
+            endpoints: e,
             opts,
         })
     }
@@ -142,9 +144,7 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
                     fallbacks = st.fallbacks,
                     "shaper done"
                 );
-                let counts = [(topics::REFERENCE_SHAPED.name, n)];
-                self.report_pub
-                    .publish(msg::Report::new("shaper", stamp, &counts))?;
+                self.endpoints.report(stamp)?;
                 return Ok(n);
             }
             let poll = END_POLL.min(self.opts.timeout);

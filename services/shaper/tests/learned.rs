@@ -1,6 +1,6 @@
 //! The learned shaper with stand-in networks: averaging, history, pass-through axes, fallbacks.
 
-use flatflow_learn::{INPUT_DIM, N_AHEAD, OUTPUT_DIM};
+use flatflow_infer::{INPUT_DIM, N_AHEAD, OUTPUT_DIM};
 use flatflow_msgs::{RefPoint, ReferenceWindow, SeqStamp};
 use flatflow_shaper::{average_overlapping, LearnedShaper, Shaper, ShaperError};
 
@@ -157,64 +157,4 @@ fn a_bad_model_file_is_a_clear_startup_error() {
         Ok(_) => panic!("garbage loaded"),
     }
     assert!(LearnedShaper::load(&dir.path().join("absent.onnx")).is_err());
-}
-
-/// A DNN whose output is the constant offset (2 m, 0) for every predicted point.
-fn constant_dnn() -> flatflow_learn::Weights {
-    use flatflow_learn::{Arch, Layer, Norm};
-    let layer = |inputs: usize, outputs: usize, bias: f32| Layer {
-        inputs,
-        outputs,
-        w: vec![0.0; inputs * outputs],
-        b: vec![bias; outputs],
-    };
-    let arch = Arch::Dnn;
-    let hidden = (0..5)
-        .map(|k| layer(arch.layer_inputs(k), 30, 0.0))
-        .collect();
-    let mut output = layer(arch.layer_inputs(5), OUTPUT_DIM, 0.0);
-    for k in 0..N_AHEAD {
-        output.b[2 * k] = 2.0;
-    }
-    let unit = |n: usize| Norm {
-        mean: vec![0.0; n],
-        std: vec![1.0; n],
-    };
-    flatflow_learn::Weights {
-        arch,
-        hidden,
-        output,
-        input_norm: unit(INPUT_DIM),
-        label_norm: unit(OUTPUT_DIM),
-    }
-}
-
-#[test]
-fn the_fallback_bound_comes_from_the_model_metadata() {
-    let dir = tempfile::tempdir().unwrap();
-    let save = |name: &str, meta: &[(&str, String)]| {
-        let path = dir.path().join(name);
-        flatflow_learn::onnx::write(&path, &flatflow_learn::onnx::export(&constant_dnn(), meta))
-            .unwrap();
-        path
-    };
-    let raw = window(0, 21);
-    // No metadata: the default 1 m bound, and a 2 m offset falls back.
-    let mut plain = LearnedShaper::load(&save("plain.onnx", &[])).unwrap();
-    assert_eq!(plain.shape(&raw).fallback, 1);
-    // The model's own bound: 5 m lets the offset through, 0.5 m does not.
-    let wide = save("wide.onnx", &[("max_offset_m", "5.0".into())]);
-    let shaped = LearnedShaper::load(&wide).unwrap().shape(&raw);
-    assert_eq!((shaped.shaped, shaped.fallback), (1, 0));
-    let narrow = save("narrow.onnx", &[("max_offset_m", "0.5".into())]);
-    assert_eq!(
-        LearnedShaper::load(&narrow).unwrap().shape(&raw).fallback,
-        1
-    );
-    // A bound that is not a positive number is a startup error naming the file.
-    for bad in ["abc", "-1", "NaN"] {
-        let path = save("bad.onnx", &[("max_offset_m", bad.into())]);
-        let err = LearnedShaper::load(&path).err().expect("bad bound refused");
-        assert!(err.to_string().contains("max_offset_m"), "{err}");
-    }
 }

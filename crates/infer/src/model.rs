@@ -1,0 +1,170 @@
+//! The shaper's ONNX model run with tract: loaded, checked and optimized once, then one
+//! plan and run state per batch size.
+
+use crate::features::{INPUT_DIM, OUTPUT_DIM};
+use crate::InferError;
+use std::path::Path;
+use tract_onnx::prelude::*;
+
+/// An ONNX shaper network loaded with tract, shapes checked: `[batch, 12] -> [batch, 6]`.
+///
+/// Besides the plan for a symbolic batch, it keeps one plan and run state per batch size it
+/// has run (built on first use, at most [`MAX_FIXED_BATCH`]): with every dimension known
+/// tract picks its matrix kernels once at optimization instead of resolving shapes on every
+/// call, and a reused state saves building one per call; for a network this small that is
+/// most of the cost (see BENCHMARKS.md).
+#[derive(Debug, Clone)]
+pub struct OnnxNet {
+    metadata: Vec<(String, String)>,
+    model: std::sync::Arc<InferenceModel>,
+    plan: std::sync::Arc<TypedSimplePlan>,
+    fixed: std::sync::Arc<std::sync::Mutex<std::collections::HashMap<usize, State>>>,
+}
+
+/// A runnable plan with its state, reused call after call (tract's `plan.run` would build a
+/// fresh state every time).
+type State = tract_onnx::tract_core::plan::SimpleState<TypedFact, Box<dyn TypedOp>>;
+
+/// Largest batch that gets a plan of its own; larger ones use the symbolic plan.
+pub const MAX_FIXED_BATCH: usize = 64;
+
+fn onnx_err(path: &Path) -> impl Fn(TractError) -> InferError + '_ {
+    move |e| InferError::Model {
+        path: path.to_owned(),
+        reason: format!("{e:#}"),
+    }
+}
+
+impl OnnxNet {
+    /// Loads and optimizes a model; a file that does not parse, or whose single input and
+    /// output are not `[batch, 12]` and `[batch, 6]` floats, is an error.
+    pub fn load(path: &Path) -> Result<Self, InferError> {
+        let err = onnx_err(path);
+        // Read and decode the file once: the protobuf gives the metadata and the model.
+        let onnx = tract_onnx::onnx();
+        let proto = onnx.proto_model_for_path(path).map_err(&err)?;
+        let model = onnx.model_for_proto_model(&proto).map_err(&err)?;
+        let typed = model.clone().into_typed().map_err(&err)?;
+        check_io(&typed).map_err(|reason| InferError::Model {
+            path: path.to_owned(),
+            reason,
+        })?;
+        let plan = codegen(typed)
+            .map_err(&err)?
+            .into_runnable()
+            .map_err(&err)?;
+        let metadata = proto
+            .metadata_props
+            .into_iter()
+            .map(|p| (p.key, p.value))
+            .collect();
+        Ok(Self {
+            metadata,
+            model: std::sync::Arc::new(model),
+            plan,
+            fixed: Default::default(),
+        })
+    }
+
+    /// A metadata property of the model file (`arch`, `seed`, `max_offset_m`, ...).
+    pub fn metadata(&self, key: &str) -> Option<&str> {
+        self.metadata
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+
+    /// Runs one batch of `n` rows: on the reused fixed-shape state for small batches (built
+    /// on first use), on the symbolic plan for larger ones.
+    fn run(&self, n: usize, x: Tensor) -> Result<TVec<TValue>, TractError> {
+        if n == 0 || n > MAX_FIXED_BATCH {
+            return self.plan.run(tvec!(x.into_tvalue()));
+        }
+        let mut cache = self.fixed.lock().unwrap_or_else(|p| p.into_inner());
+        let state = match cache.entry(n) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(v) => {
+                let plan = plan_for_batch(&self.model, n)?.into_runnable()?;
+                v.insert(plan.spawn()?)
+            }
+        };
+        state.run(tvec!(x.into_tvalue()))
+    }
+
+    /// Runs the network on `inputs` (one batch).
+    pub fn predict(
+        &self,
+        inputs: &[[f32; INPUT_DIM]],
+    ) -> Result<Vec<[f32; OUTPUT_DIM]>, InferError> {
+        let err = |e: TractError| InferError::Run(format!("{e:#}"));
+        let flat: Vec<f32> = inputs.iter().flatten().copied().collect();
+        let x = Tensor::from_shape(&[inputs.len(), INPUT_DIM], &flat).map_err(err)?;
+        let out = self.run(inputs.len(), x).map_err(err)?;
+        let view: Vec<f32> = out[0]
+            .to_plain_array_view::<f32>()
+            .map_err(err)?
+            .iter()
+            .copied()
+            .collect();
+        if view.len() != inputs.len() * OUTPUT_DIM {
+            return Err(InferError::Run(format!(
+                "output has {} values for {} inputs",
+                view.len(),
+                inputs.len()
+            )));
+        }
+        Ok(view
+            .chunks_exact(OUTPUT_DIM)
+            .map(|c| {
+                let mut o = [0f32; OUTPUT_DIM];
+                o.copy_from_slice(c);
+                o
+            })
+            .collect())
+    }
+}
+
+/// tract's code generation without its declutter pass (`into_optimized` runs both): for
+/// these graphs declutter only adds nodes, splitting every `Concat`-fed product into one
+/// product per block (`ConcatThenEinsum`): 54 plan nodes instead of 25 for the DenseNet at
+/// batch 1, twice the time per evaluation (BENCHMARKS.md).
+fn codegen(mut typed: TypedModel) -> TractResult<TypedModel> {
+    typed.optimize()?;
+    Ok(typed)
+}
+
+/// The optimized model the shaper runs for batches of `n` rows (every dimension known, code
+/// generated without declutter); `crates/learn/examples/plan_nodes.rs` lists its nodes.
+pub fn plan_for_batch(model: &InferenceModel, n: usize) -> TractResult<TypedModel> {
+    let fact = InferenceFact::dt_shape(f32::datum_type(), tvec!(n, INPUT_DIM));
+    codegen(model.clone().with_input_fact(0, fact)?.into_typed()?)
+}
+
+fn check_io(m: &TypedModel) -> Result<(), String> {
+    if m.inputs.len() != 1 || m.outputs.len() != 1 {
+        return Err(format!(
+            "expected 1 input and 1 output, found {} and {}",
+            m.inputs.len(),
+            m.outputs.len()
+        ));
+    }
+    let fact = |f: &TypedFact, what: &str, width: usize| -> Result<(), String> {
+        let dims = f.shape.dims();
+        let ok = f.datum_type == f32::datum_type() && dims.len() == 2 && dims[1] == width.to_dim();
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("{what} is {f:?}, expected f32 [batch, {width}]"))
+        }
+    };
+    fact(
+        m.input_fact(0).map_err(|e| e.to_string())?,
+        "input",
+        INPUT_DIM,
+    )?;
+    fact(
+        m.output_fact(0).map_err(|e| e.to_string())?,
+        "output",
+        OUTPUT_DIM,
+    )
+}

@@ -1,0 +1,81 @@
+//! How each service of the registry (`flatflow_msgs::graph`) is built from a run
+//! configuration: the one place where the in-process pipeline, the service processes and
+//! `resim` construct services.
+
+use crate::pipeline::bag_metadata;
+use anyhow::{bail, Context, Result};
+use flatflow_bus::Bus;
+use flatflow_controller::ControllerService;
+use flatflow_core::config::RunConfig;
+use flatflow_core::trajectory::Trajectory;
+use flatflow_estimator::{EstimatorService, EstimatorStats};
+use flatflow_logger::{LoggerService, Recorder};
+use flatflow_msgs::ServiceKind;
+use flatflow_plant::{Plant, PlantStats};
+use flatflow_reference::ReferenceService;
+use flatflow_service::{ServiceError, ServiceOptions};
+use flatflow_shaper::ShaperService;
+use std::path::Path;
+
+/// What a service hands back when its run ends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Ran {
+    /// The plant's statistics.
+    Plant(PlantStats),
+    /// The estimator's statistics.
+    Estimator(EstimatorStats),
+    /// Another service (its counts went out in its report).
+    Done,
+}
+
+/// A service with its endpoints created, to be run once.
+pub type Job = Box<dyn FnOnce() -> Result<Ran, ServiceError> + Send>;
+
+/// Builds the publishing service `kind` on `bus` as `cfg` describes it (the logger records
+/// a bag: [`logger`]).
+pub fn build<B: Bus>(
+    bus: &B,
+    kind: ServiceKind,
+    cfg: &RunConfig,
+    opts: ServiceOptions,
+) -> Result<Job> {
+    let traj =
+        || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
+    Ok(match kind {
+        ServiceKind::Plant => {
+            let s = Plant::for_trajectory(bus, cfg, &traj()?, opts)?;
+            Box::new(move || s.run().map(Ran::Plant))
+        }
+        ServiceKind::Estimator => {
+            let s = EstimatorService::new(bus, cfg, opts)?;
+            Box::new(move || s.run().map(Ran::Estimator))
+        }
+        ServiceKind::Reference => {
+            let window = flatflow_controller::window_len(cfg);
+            let s = ReferenceService::for_trajectory(bus, cfg, traj()?, window, opts)?;
+            Box::new(move || s.run().map(|_| Ran::Done))
+        }
+        ServiceKind::Shaper => {
+            let shaper = flatflow_shaper::build(cfg.shaper, cfg.shaper_model.as_deref())?;
+            let s = ShaperService::new(bus, shaper, opts)?;
+            Box::new(move || s.run().map(|_| Ran::Done))
+        }
+        ServiceKind::Controller => {
+            let s = ControllerService::new(bus, cfg, opts)?;
+            Box::new(move || s.run().map(|_| Ran::Done))
+        }
+        ServiceKind::Logger => bail!("the logger records a bag: build it with services::logger"),
+    })
+}
+
+/// The logger on `bus`, recording into a new bag at `bag` whose metadata describes `cfg`.
+pub fn logger<B: Bus>(bus: &B, cfg: &RunConfig, bag: &Path) -> Result<LoggerService<B>> {
+    let recorder = Recorder::create(bag, &bag_metadata(cfg, bus.backend()), Default::default())
+        .with_context(|| format!("creating bag {}", bag.display()))?;
+    Ok(LoggerService::new(bus, recorder)?)
+}
+
+/// The names of the services the logger expects a report from.
+pub fn reporting() -> Vec<&'static str> {
+    flatflow_msgs::graph::publishing().map(|s| s.name).collect()
+}
