@@ -18,13 +18,14 @@ use crate::flatness::{inverse_input_map, FlatInput, FlatState, Input};
 use crate::params::{Limits, ModelParams, G};
 use crate::trajectory::RefSample;
 use clarabel::algebra::CscMatrix;
+use clarabel::solver::implementations::default::SolverError;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SolverStatus, SupportedConeT,
 };
 use nalgebra::{DMatrix, DVector};
 
 mod axis;
-pub use axis::{AxisMpc, AxisOutcome, AxisSolution, BoundSpec, QpData};
+pub use axis::{AxisMpc, AxisOutcome, AxisSolution, BoundSpec, QpData, SetupError, SolveError};
 
 /// Why an FMPC could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -32,14 +33,51 @@ pub enum FmpcError {
     /// A setting is out of range.
     #[error(transparent)]
     Config(#[from] crate::params::ConfigError),
-    /// Clarabel refused the problem.
-    #[error("cannot set up the {axis} QP: {why}")]
+    /// An axis QP could not be built (Clarabel's error, or a singular matrix).
+    #[error("cannot set up the {axis} QP: {cause}")]
     Setup {
         /// Axis name.
         axis: &'static str,
-        /// Solver's message.
-        why: String,
+        /// What went wrong.
+        cause: SetupError,
     },
+}
+
+/// Why a tick fell back to the shifted plan or hover ([`FmpcStep::failure`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Failure {
+    /// The flat state is not finite or the window is shorter than `window_len`: no solve.
+    Input,
+    /// Clarabel refused the tick's data update of `axis`.
+    Update {
+        /// Axis name.
+        axis: &'static str,
+    },
+    /// Clarabel stopped on `axis` without a solution, with this status.
+    Status {
+        /// Axis name.
+        axis: &'static str,
+        /// Clarabel's status.
+        status: SolverStatus,
+    },
+    /// Clarabel's solution for `axis` is not finite.
+    NonFinite {
+        /// Axis name.
+        axis: &'static str,
+    },
+}
+
+impl Failure {
+    fn of_axis(axis: &'static str, e: &SolveError) -> Self {
+        match e {
+            SolveError::Update(_) => Self::Update { axis },
+            SolveError::Status(status) => Self::Status {
+                axis,
+                status: *status,
+            },
+            SolveError::NonFinite => Self::NonFinite { axis },
+        }
+    }
 }
 
 /// How a tick's command was obtained.
@@ -79,6 +117,8 @@ pub struct FmpcStep {
     pub cost: f64,
     /// Fallbacks so far.
     pub fallback_count: u32,
+    /// Why this tick fell back (`None` when it is optimal).
+    pub failure: Option<Failure>,
 }
 
 /// The controller.
@@ -154,9 +194,9 @@ impl Fmpc {
                 bound,
                 cfg.always_solve,
             )
-            .map_err(|why| FmpcError::Setup {
+            .map_err(|cause| FmpcError::Setup {
                 axis: AXIS_NAMES[i],
-                why,
+                cause,
             })?;
             axes.push(axis);
         }
@@ -194,7 +234,7 @@ impl Fmpc {
     pub fn step(&mut self, z: &FlatState, window: &[RefSample]) -> FmpcStep {
         let usable = window.len() >= self.window_len() && flat_is_finite(z);
         if !usable {
-            return self.fallback();
+            return self.fallback(Failure::Input);
         }
         let psi0 = if self.cfg.constrained { z.psi } else { 0.0 };
         let (c, s) = (psi0.cos(), psi0.sin());
@@ -219,10 +259,10 @@ impl Fmpc {
             (&[z.psi], &ryaw),
         ];
         let mut sols = Vec::with_capacity(4);
-        for (axis, (s0, r)) in self.axes.iter_mut().zip(inputs) {
+        for ((axis, name), (s0, r)) in self.axes.iter_mut().zip(AXIS_NAMES).zip(inputs) {
             match axis.solve(s0, r) {
-                Some(sol) => sols.push(sol),
-                None => return self.fallback(),
+                Ok(sol) => sols.push(sol),
+                Err(e) => return self.fallback(Failure::of_axis(name, &e)),
             }
         }
         self.plan = world_plan(&sols, psi0, h);
@@ -257,11 +297,12 @@ impl Fmpc {
             active_bounds: sols.iter().map(|s| s.active_bounds).sum(),
             cost: sols.iter().map(|s| s.cost).sum(),
             fallback_count: self.fallback_count,
+            failure: None,
         }
     }
 
     /// Uses the shifted previous plan for up to `fallback_ticks` ticks, then hovers.
-    fn fallback(&mut self) -> FmpcStep {
+    fn fallback(&mut self, failure: Failure) -> FmpcStep {
         self.fallback_count += 1;
         self.ticks_since_plan += 1;
         let j = self.ticks_since_plan;
@@ -292,6 +333,7 @@ impl Fmpc {
             // No plan was optimized this tick: no cost to report.
             cost: 0.0,
             fallback_count: self.fallback_count,
+            failure: Some(failure),
         }
     }
 }
@@ -371,9 +413,9 @@ pub(crate) fn new_solver(
     a: &CscMatrix<f64>,
     b: &[f64],
     cones: &[SupportedConeT<f64>],
-) -> Result<DefaultSolver<f64>, String> {
+) -> Result<DefaultSolver<f64>, SolverError> {
     let pu = upper_csc(p);
-    DefaultSolver::new(&pu, q, a, b, cones, solver_settings()).map_err(|e| format!("{e:?}"))
+    DefaultSolver::new(&pu, q, a, b, cones, solver_settings())
 }
 
 /// Upper triangle of a dense symmetric matrix, every entry stored (so updates keep the pattern).

@@ -6,7 +6,7 @@
 use flatflow_bus::{recv_matching, Bus, Publisher, Subscriber};
 use flatflow_core::config::{ControllerKind, RunConfig};
 use flatflow_core::flatness::{FlatState, Input};
-use flatflow_core::fmpc::{Fmpc, FmpcError, FmpcStep, Outcome};
+use flatflow_core::fmpc::{Failure, Fmpc, FmpcError, FmpcStep, Outcome};
 use flatflow_core::pd::Pd;
 use flatflow_core::trajectory::RefSample;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind};
@@ -44,6 +44,8 @@ pub struct TickOutput {
     pub mode: u8,
     /// Diagnostics.
     pub diag: msg::ControllerDiag,
+    /// Why the FMPC fell back this tick, if it did.
+    pub failure: Option<Failure>,
 }
 
 impl Law {
@@ -84,6 +86,7 @@ impl Law {
                     input,
                     mode: msg::MODE_NOMINAL,
                     diag,
+                    failure: None,
                 }
             }
         }
@@ -127,6 +130,7 @@ fn fmpc_output(s: &FmpcStep) -> TickOutput {
         input: s.input,
         mode,
         diag,
+        failure: s.failure,
     }
 }
 
@@ -229,6 +233,10 @@ impl<B: Bus> ControllerService<B> {
             .law
             .tick(&flat_from_msg(&flat), &window_samples(&window));
         let solve_time_ns = started.elapsed().as_nanos() as u64;
+        if let Some(failure) = out.failure.filter(|_| out.diag.fallback_count == 1) {
+            // Later ones show as fallback_count in /controller/diagnostics.
+            tracing::warn!(tick, ?failure, "FMPC fell back");
+        }
         debug_assert_eq!(flatflow_service::tick_ns(tick, self.rate_hz), stamp);
         self.cmd_pub
             .publish(input_to_msg(&out.input, tick, stamp, out.mode))?;

@@ -2,8 +2,34 @@
 
 use super::{chain_zoh, new_solver, status_ok};
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSolver, IPSolver, SupportedConeT};
+use clarabel::solver::implementations::default::{DataUpdateError, SolverError};
+use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
+
+/// Why an axis QP could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    /// A matrix that must be inverted is singular.
+    #[error("singular {0}")]
+    Singular(&'static str),
+    /// Clarabel refused the problem data or settings.
+    #[error("Clarabel: {0}")]
+    Solver(#[from] SolverError),
+}
+
+/// Why a tick's solve of an axis gave no solution.
+#[derive(Debug, thiserror::Error)]
+pub enum SolveError {
+    /// Clarabel refused the tick's data update.
+    #[error("Clarabel refused the data update: {0}")]
+    Update(#[from] DataUpdateError),
+    /// Clarabel stopped without a solution.
+    #[error("Clarabel stopped with status {0:?}")]
+    Status(SolverStatus),
+    /// Clarabel's solution has a NaN or infinity.
+    #[error("Clarabel's solution is not finite")]
+    NonFinite,
+}
 
 /// The bounded quantity of an axis: c_k = tau * v_k + s_k[state] (or tau * v_k), |c_k| <= max.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,14 +125,14 @@ impl AxisMpc {
         r: f64,
         bound: Option<BoundSpec>,
         always_solve: bool,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SetupError> {
         let (a, b) = chain_zoh(order, dt);
         let (phi_s, gam_s) = prediction(&a, &b, h);
         let rows: Vec<usize> = (0..h).map(|k| k * order).collect();
         let phi_y = phi_s.select_rows(&rows);
         let gam_y = gam_s.select_rows(&rows);
         let hess = gam_y.transpose() * &gam_y * q + DMatrix::identity(h, h) * r;
-        let hinv = hess.clone().try_inverse().ok_or("singular Hessian")?;
+        let hinv = (hess.clone().try_inverse()).ok_or(SetupError::Singular("Hessian"))?;
         let ks = -(&hinv * gam_y.transpose() * &phi_y * q);
         let kr = &hinv * gam_y.transpose() * q;
         let bound = bound
@@ -135,9 +161,9 @@ impl AxisMpc {
         })
     }
 
-    /// Solves for initial state `s0` (length = order) and output reference `refs` (length h).
-    /// `None` when the solver fails.
-    pub fn solve(&mut self, s0: &[f64], refs: &[f64]) -> Option<AxisSolution> {
+    /// Solves for initial state `s0` (length = order) and output reference `refs` (length h);
+    /// an error says why Clarabel gave no solution.
+    pub fn solve(&mut self, s0: &[f64], refs: &[f64]) -> Result<AxisSolution, SolveError> {
         let s0 = DVector::from_column_slice(s0);
         let r = DVector::from_column_slice(refs);
         let v_unc = &self.ks * &s0 + &self.kr * &r;
@@ -152,7 +178,7 @@ impl AxisMpc {
         } else {
             self.solve_qp(&s0, &r)?
         };
-        Some(self.solution(&s0, &r, v, outcome, iterations))
+        Ok(self.solution(&s0, &r, v, outcome, iterations))
     }
 
     /// Starts from the last active set shifted by one tick and refines it with a few exact
@@ -174,17 +200,21 @@ impl AxisMpc {
         &mut self,
         s0: &DVector<f64>,
         r: &DVector<f64>,
-    ) -> Option<(DVector<f64>, AxisOutcome, u32)> {
-        let qp = self.qp.as_mut()?;
+    ) -> Result<(DVector<f64>, AxisOutcome, u32), SolveError> {
+        // Reached only with bounds or `always_solve`, and `new` builds the QP for both.
+        let qp = self
+            .qp
+            .as_mut()
+            .expect("an axis with bounds or always_solve has a QP");
         let g = &qp.gs * s0 + &qp.gr * r;
         qp.q.copy_from_slice(g.as_slice());
-        qp.solver.update_q(&qp.q).ok()?;
+        qp.solver.update_q(&qp.q)?;
         qp.solver.solve();
         let sol = &qp.solver.solution;
-        let reduced = status_ok(sol.status)?;
+        let reduced = status_ok(sol.status).ok_or(SolveError::Status(sol.status))?;
         let w = DVector::from_column_slice(&sol.x);
         if w.iter().any(|x| !x.is_finite()) {
-            return None;
+            return Err(SolveError::NonFinite);
         }
         if let Some(b) = &self.bound {
             qp.active = w.iter().map(|&x| active_sign(x, b.spec.max)).collect();
@@ -198,7 +228,7 @@ impl AxisMpc {
         } else {
             AxisOutcome::Solved
         };
-        Some((v, outcome, sol.iterations))
+        Ok((v, outcome, sol.iterations))
     }
 
     fn solution(
@@ -309,7 +339,7 @@ fn bound_matrices(
     h: usize,
     phi_s: &DMatrix<f64>,
     gam_s: &DMatrix<f64>,
-) -> Result<Bound, String> {
+) -> Result<Bound, SetupError> {
     let mut m = DMatrix::identity(h, h) * spec.tau;
     let mut phim = DMatrix::zeros(h, n);
     if let Some(j) = spec.state {
@@ -323,7 +353,7 @@ fn bound_matrices(
             }
         }
     }
-    let minv = m.clone().try_inverse().ok_or("singular bound map")?;
+    let minv = (m.clone().try_inverse()).ok_or(SetupError::Singular("bound map"))?;
     Ok(Bound {
         spec,
         m,
@@ -358,7 +388,7 @@ fn build_qp(
     gam_y: &DMatrix<f64>,
     q: f64,
     bound: Option<&Bound>,
-) -> Result<Qp, String> {
+) -> Result<Qp, SetupError> {
     let h = hess.nrows();
     // Gradient in V: g = gam' q (phi s0 - r).
     let gvs = gam_y.transpose() * phi_y * q;

@@ -328,3 +328,20 @@ fn invalid_config_is_an_error() {
         .to_string();
     assert!(err.contains("fmpc.r"), "{err}");
 }
+
+/// Issue 13: a fallback says why, and a failed axis solve carries Clarabel's reason.
+#[test]
+fn a_fallback_says_why_and_a_failed_solve_carries_clarabels_reason() {
+    let mut mpc = Fmpc::new(&FmpcConfig::default(), &model(), &limits(), DT).unwrap();
+    let window = hover_window(21, [0.0; 3]);
+    let z = FlatState::default();
+    assert_eq!(mpc.step(&z, &window).failure, None);
+    assert_eq!(mpc.step(&z, &window[..5]).failure, Some(Failure::Input));
+    let (mut s0, refs) = sample_problem(20);
+    s0[0] = f64::NAN;
+    let mut axis = AxisMpc::new(3, 20, DT, 10.0, 0.1, None, true).unwrap();
+    let err = axis
+        .solve(&s0, &refs)
+        .expect_err("a NaN state has no solution");
+    assert!(err.to_string().contains("Clarabel"), "{err}");
+}
