@@ -133,7 +133,7 @@ fn logger<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBoo
         .bag
         .clone()
         .ok_or_else(|| anyhow!("the logger needs --bag"))?;
-    let service = services::logger(bus, cfg, &bag)?;
+    let service = services::logger(bus, cfg, &bag)?.with_silence_limit(o.service.timeout);
     let greeter = Greeter::start(bus, ServiceKind::Logger.name())?;
     ready(ServiceKind::Logger);
     let outcome = service.run(&services::reporting(), stop)?;

@@ -21,9 +21,22 @@ use std::time::Duration;
 
 const EXE: &str = env!("CARGO_BIN_EXE_flatflow");
 
+/// zenoh's runtimes on one thread in this process too, as `flatflow` does for every TLS
+/// session (zenoh 1.10's TLS link is not safe on several threads: src/cli/service.rs).
+fn one_zenoh_thread() {
+    std::env::set_var(
+        "ZENOH_RUNTIME",
+        "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx), app: (handover: rx))",
+    );
+}
+
 fn certs(dir: &Path) {
     let out = Command::new(EXE).arg("certs").arg(dir).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn identity(dir: &Path, name: &str) -> ZenohTls {
@@ -45,12 +58,20 @@ struct Secure {
 
 impl Secure {
     fn start(dir: &Path) -> Self {
+        one_zenoh_thread();
         let certs_dir = dir.join("certs");
         certs(&certs_dir);
         let endpoint = format!("tls/127.0.0.1:{}", free_port());
         let namespace = format!("secure{}", std::process::id());
         let router = Command::new(EXE)
-            .args(["router", "--listen", &endpoint, "--namespace", &namespace, "--tls"])
+            .args([
+                "router",
+                "--listen",
+                &endpoint,
+                "--namespace",
+                &namespace,
+                "--tls",
+            ])
             .arg(&certs_dir)
             .stdout(Stdio::piped())
             .spawn()
@@ -67,7 +88,13 @@ impl Secure {
     fn service(&self, name: &str, config: &Path, extra: &[&str]) -> Child {
         let c = Command::new(EXE)
             .args(["service", name, "--transport", "zenoh", "--mode", "client"])
-            .args(["--connect", &self.endpoint, "--namespace", &self.namespace, "--tls"])
+            .args([
+                "--connect",
+                &self.endpoint,
+                "--namespace",
+                &self.namespace,
+                "--tls",
+            ])
             .arg(&self.certs)
             .arg("--config")
             .arg(config)
@@ -98,7 +125,14 @@ impl Secure {
         for name in ["estimator", "reference", "shaper", "controller", "plant"] {
             children.push(self.service(name, &config, &[]));
         }
-        for (c, name) in children.iter_mut().zip(["logger", "estimator", "reference", "shaper", "controller", "plant"]) {
+        for (c, name) in children.iter_mut().zip([
+            "logger",
+            "estimator",
+            "reference",
+            "shaper",
+            "controller",
+            "plant",
+        ]) {
             assert!(c.wait().unwrap().success(), "{name} failed");
         }
         bag
@@ -148,7 +182,11 @@ fn a_secure_flight_gives_the_plain_flight_bag() {
     let s = Secure::start(dir.path());
     let cfg = short_config(ControllerKind::Fmpc, false, 1);
     let bag = s.fly(dir.path(), &cfg);
-    assert_same_bags(&inproc_bag(dir.path(), &cfg), &bag, "in-process vs secure zenoh");
+    assert_same_bags(
+        &inproc_bag(dir.path(), &cfg),
+        &bag,
+        "in-process vs secure zenoh",
+    );
 }
 
 #[test]
@@ -159,7 +197,10 @@ fn forged_commands_with_another_services_certificate_are_denied_at_the_router() 
     let attacker = s.outsider(Some(identity(&s.certs, "logger"))).unwrap();
     let mut clock = attacker.subscriber(topics::CLOCK).unwrap();
     let mut forge = attacker.publisher(topics::COMMAND).unwrap();
-    let (stop, forged) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)));
+    let (stop, forged) = (
+        Arc::new(AtomicBool::new(false)),
+        Arc::new(AtomicU64::new(0)),
+    );
     let (stop2, forged2) = (stop.clone(), forged.clone());
     let spray = std::thread::spawn(move || {
         while !stop2.load(Ordering::SeqCst) {
@@ -186,21 +227,35 @@ fn forged_commands_with_another_services_certificate_are_denied_at_the_router() 
         forged.load(Ordering::SeqCst) > 10,
         "the attacker heard the clock and forged commands"
     );
-    assert_same_bags(&inproc_bag(dir.path(), &cfg), &bag, "unattacked vs attacked secure flight");
+    assert_same_bags(
+        &inproc_bag(dir.path(), &cfg),
+        &bag,
+        "unattacked vs attacked secure flight",
+    );
 }
 
 #[test]
 fn acl_prints_the_policy_of_the_topic_table() {
-    let out = Command::new(EXE).args(["acl", "--namespace", "lab"]).output().unwrap();
+    let out = Command::new(EXE)
+        .args(["acl", "--namespace", "lab"])
+        .output()
+        .unwrap();
     assert!(out.status.success());
     let p: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(p["default_permission"], "deny");
     let rules = p["rules"].as_array().unwrap();
     let keys = |id: &str| {
-        rules.iter().find(|r| r["id"] == id).unwrap_or_else(|| panic!("{id}"))["key_exprs"].clone()
+        rules
+            .iter()
+            .find(|r| r["id"] == id)
+            .unwrap_or_else(|| panic!("{id}"))["key_exprs"]
+            .clone()
     };
     let puts = keys("controller: put");
-    assert!(puts.as_array().unwrap().contains(&"flatflow/lab/controller/command".into()));
+    assert!(puts
+        .as_array()
+        .unwrap()
+        .contains(&"flatflow/lab/controller/command".into()));
     for who in ["logger", "plant", "estimator", "reference", "shaper"] {
         let theirs = keys(&format!("{who}: put"));
         let theirs = theirs.as_array().map(Vec::as_slice).unwrap_or_default();

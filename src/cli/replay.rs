@@ -54,6 +54,9 @@ pub fn main(a: ReplayArgs) -> Result<()> {
         }
     }
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
+    if a.bus.tls.is_some() {
+        super::service::one_zenoh_thread();
+    }
     let n = match Transport::from(a.bus.transport) {
         Transport::Iceoryx2 => play(&IceoryxBus::new(&a.bus.namespace)?, &bag, &a)?,
         Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, &bag, &a)?,

@@ -54,6 +54,9 @@ pub fn main(a: RouterArgs) -> Result<()> {
         ),
         None => (None, None),
     };
+    if tls.is_some() {
+        super::service::one_zenoh_thread();
+    }
     let secure = if tls.is_some() {
         format!("mutual TLS, access control for namespace {}", a.namespace)
     } else {

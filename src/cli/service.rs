@@ -81,7 +81,11 @@ impl BusArgs {
             listen: self.listen.clone(),
             multicast_scouting: self.multicast_scouting,
             namespace: self.namespace.clone(),
-            tls: self.tls.as_deref().map(|d| tls_of(d, identity)).transpose()?,
+            tls: self
+                .tls
+                .as_deref()
+                .map(|d| tls_of(d, identity))
+                .transpose()?,
             ..Default::default()
         })
     }
@@ -171,10 +175,15 @@ pub struct ServiceArgs {
 /// 145x instead of 131x (BENCHMARKS.md). Not in real time: there a consumer can fall behind,
 /// and a receive callback blocked on its full queue would then stall the same process's sends
 /// too; in lock-step every queue holds about one tick of messages, far below its depth.
+/// Always over TLS, in real time too, and in a TLS router: zenoh 1.10's TLS link reads and
+/// writes one rustls stream from two tasks at once (`zenoh-link-tls` `unicast.rs`, one socket
+/// behind two mutexes); on several threads that raced, and links died mid-flight ("TX task
+/// failed: handshake not complete", once an invalid-opcode trap in a `tx-0` thread): 6 of 9
+/// secure lock-step flights stalled. With every session on one thread, 6 of 6 completed.
 const ONE_ZENOH_THREAD: &str =
     "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx), app: (handover: rx))";
 
-fn one_zenoh_thread() {
+pub(crate) fn one_zenoh_thread() {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
         // Before zenoh reads it (at its first session) and before this process has threads.
         std::env::set_var("ZENOH_RUNTIME", ONE_ZENOH_THREAD);
@@ -195,7 +204,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     });
     let transport: Transport = a.bus.transport.into();
     let service = a.timing.options();
-    if transport == Transport::Zenoh && service.realtime.is_none() {
+    if transport == Transport::Zenoh && (service.realtime.is_none() || a.bus.tls.is_some()) {
         one_zenoh_thread();
     }
     let o = ProcessOptions {

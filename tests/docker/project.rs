@@ -153,9 +153,17 @@ impl Project {
         }
     }
 
-    /// `docker compose up` in the foreground, as a user runs it.
+    /// `docker compose up` in the foreground, as a user runs it; on failure the text ends
+    /// with every container's last log lines.
     pub fn up(&self, vars: &[(&str, &str)]) -> Up {
-        self.run(vars, &["up"])
+        let mut up = self.run(vars, &["up"]);
+        if !up.ok {
+            let logs = self
+                .compose(vars, &["logs", "--no-color", "--tail", "8"])
+                .output();
+            up.text += &logs.map_or(String::new(), |o| String::from_utf8_lossy(&o.stdout).into());
+        }
+        up
     }
 
     pub fn bag(&self, name: &str) -> PathBuf {

@@ -189,7 +189,10 @@ impl Loader {
             other => return Err(McapError::UnsupportedCompression(other.into())),
         };
         if records.len() != size {
-            let what = format!("chunk holds {} bytes, its header says {size}", records.len());
+            let what = format!(
+                "chunk holds {} bytes, its header says {size}",
+                records.len()
+            );
             return Err(McapError::DecompressionError(what));
         }
         let crc = crc32fast::hash(&records);
@@ -202,7 +205,9 @@ impl Loader {
         let mut rest = &records[..];
         while !rest.is_empty() {
             let (op, len) = match rest {
-                [op, l @ ..] if l.len() >= 8 => (*op, u64::from_le_bytes(l[..8].try_into().unwrap())),
+                [op, l @ ..] if l.len() >= 8 => {
+                    (*op, u64::from_le_bytes(l[..8].try_into().unwrap()))
+                }
                 _ => return Err(McapError::UnexpectedEoc),
             };
             let body = &rest[9..];

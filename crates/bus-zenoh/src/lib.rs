@@ -112,7 +112,11 @@ impl ZenohBus {
 /// The key expression of `topic` in `namespace` (what [`ZenohBus::key_expr`] gives a bus of
 /// that namespace): for access-control policies written before any session exists.
 pub fn topic_key(namespace: &str, topic: &str) -> Result<String, BusError> {
-    Ok(format!("{}/{}", namespace_prefix(namespace)?, topic.trim_start_matches('/')))
+    Ok(format!(
+        "{}/{}",
+        namespace_prefix(namespace)?,
+        topic.trim_start_matches('/')
+    ))
 }
 
 /// The liveliness token key of a service in `namespace` ([`ZenohOptions::alive_as`]).

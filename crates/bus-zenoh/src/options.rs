@@ -135,21 +135,31 @@ impl ZenohOptions {
         for e in endpoints {
             match (e.starts_with("tls/"), self.tls.is_some()) {
                 (false, true) => {
-                    return Err(backend(format!("endpoint {e}: with TLS every endpoint is tls/host:port")))
+                    return Err(backend(format!(
+                        "endpoint {e}: with TLS every endpoint is tls/host:port"
+                    )))
                 }
                 (true, false) => {
-                    return Err(backend(format!("endpoint {e}: a tls/ endpoint needs certificates (--tls DIR)")))
+                    return Err(backend(format!(
+                        "endpoint {e}: a tls/ endpoint needs certificates (--tls DIR)"
+                    )))
                 }
                 _ => {}
             }
         }
         if let Some(tls) = &self.tls {
             if self.mode == Mode::Peer {
-                return Err(backend("TLS is for a router and its clients: use --mode client".into()));
+                return Err(backend(
+                    "TLS is for a router and its clients: use --mode client".into(),
+                ));
             }
             let path = |p: &PathBuf| json!(p.display().to_string());
             let t = "transport/link/tls";
-            set(config, &format!("{t}/root_ca_certificate"), path(&tls.root_ca))?;
+            set(
+                config,
+                &format!("{t}/root_ca_certificate"),
+                path(&tls.root_ca),
+            )?;
             set(config, &format!("{t}/enable_mtls"), json!(true))?;
             for side in ["listen", "connect"] {
                 set(config, &format!("{t}/{side}_certificate"), path(&tls.cert))?;
@@ -239,8 +249,15 @@ mod tests {
             ..Default::default()
         };
         let c = client.to_config().unwrap();
-        assert_eq!(c.get_json("transport/link/tls/enable_mtls").unwrap(), "true");
-        assert_eq!(c.get_json("transport/link/tls/connect_certificate").unwrap(), "\"c.pem\"");
+        assert_eq!(
+            c.get_json("transport/link/tls/enable_mtls").unwrap(),
+            "true"
+        );
+        assert_eq!(
+            c.get_json("transport/link/tls/connect_certificate")
+                .unwrap(),
+            "\"c.pem\""
+        );
     }
 
     #[test]

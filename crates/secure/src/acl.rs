@@ -35,11 +35,26 @@ fn rules_of(a: &Access) -> Vec<(String, Value)> {
     [
         // It publishes its topics, and hears who subscribes to them.
         rule(format!("{s}: put"), &["put"], "ingress", &a.puts),
-        rule(format!("{s}: learn subscribers"), &["declare_subscriber"], "egress", &a.puts),
+        rule(
+            format!("{s}: learn subscribers"),
+            &["declare_subscriber"],
+            "egress",
+            &a.puts,
+        ),
         // It subscribes to its inputs and receives them.
-        rule(format!("{s}: subscribe"), &["declare_subscriber"], "ingress", &a.subscribes),
+        rule(
+            format!("{s}: subscribe"),
+            &["declare_subscriber"],
+            "ingress",
+            &a.subscribes,
+        ),
         rule(format!("{s}: receive"), &["put"], "egress", &a.subscribes),
-        rule(format!("{s}: alive"), &["liveliness_token"], "ingress", token),
+        rule(
+            format!("{s}: alive"),
+            &["liveliness_token"],
+            "ingress",
+            token,
+        ),
     ]
     .into_iter()
     .flatten()
@@ -83,17 +98,33 @@ mod tests {
 
     #[test]
     fn each_service_may_only_do_what_it_is_listed_for() {
-        let p = policy(&[access("plant", &["ns/clock"], &["ns/command"]), access("logger", &[], &["ns/clock"])]);
+        let p = policy(&[
+            access("plant", &["ns/clock"], &["ns/command"]),
+            access("logger", &[], &["ns/clock"]),
+        ]);
         assert_eq!(p["default_permission"], "deny");
         let rules = p["rules"].as_array().unwrap();
-        let find = |id: &str| rules.iter().find(|r| r["id"] == id).unwrap_or_else(|| panic!("{id}"));
+        let find = |id: &str| {
+            rules
+                .iter()
+                .find(|r| r["id"] == id)
+                .unwrap_or_else(|| panic!("{id}"))
+        };
         assert_eq!(find("plant: put")["key_exprs"], json!(["ns/clock"]));
         assert_eq!(find("plant: put")["flows"], json!(["ingress"]));
         assert_eq!(find("plant: receive")["key_exprs"], json!(["ns/command"]));
         assert_eq!(find("logger: receive")["flows"], json!(["egress"]));
-        assert!(rules.iter().all(|r| r["id"] != "logger: put"), "no empty rule");
-        assert_eq!(p["subjects"][1], json!({"id": "logger", "cert_common_names": ["logger"]}));
+        assert!(
+            rules.iter().all(|r| r["id"] != "logger: put"),
+            "no empty rule"
+        );
+        assert_eq!(
+            p["subjects"][1],
+            json!({"id": "logger", "cert_common_names": ["logger"]})
+        );
         let logger_rules = p["policies"][1]["rules"].as_array().unwrap();
-        assert!(logger_rules.iter().all(|r| r.as_str().unwrap().starts_with("logger: ")));
+        assert!(logger_rules
+            .iter()
+            .all(|r| r.as_str().unwrap().starts_with("logger: ")));
     }
 }

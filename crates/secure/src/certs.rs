@@ -97,7 +97,8 @@ fn check_name(name: &str) -> Result<(), SecureError> {
         && name
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-    ok.then_some(()).ok_or_else(|| SecureError::BadName(name.into()))
+    ok.then_some(())
+        .ok_or_else(|| SecureError::BadName(name.into()))
 }
 
 /// Makes a fresh CA in `dir/ca/` (`ca.pem`, `ca.key`) and, for each `(name, hosts)`, the
@@ -105,10 +106,14 @@ fn check_name(name: &str) -> Result<(), SecureError> {
 /// or addresses `hosts` as subject alternative names (what a client checks when it
 /// connects to that identity, e.g. the router's), usable as TLS server and client. Returns
 /// the identities in the order given.
-pub fn make_identities(dir: &Path, names: &[(&str, &[&str])]) -> Result<Vec<Identity>, SecureError> {
+pub fn make_identities(
+    dir: &Path,
+    names: &[(&str, &[&str])],
+) -> Result<Vec<Identity>, SecureError> {
     let ca_key = KeyPair::generate().map_err(generate("ca"))?;
     let mut ca = CertificateParams::new(Vec::<String>::new()).map_err(generate("ca"))?;
-    ca.distinguished_name.push(DnType::CommonName, "flatflow CA");
+    ca.distinguished_name
+        .push(DnType::CommonName, "flatflow CA");
     ca.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
     ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
     let ca_cert = ca.self_signed(&ca_key).map_err(generate("ca"))?;
@@ -145,8 +150,11 @@ mod tests {
     #[test]
     fn every_identity_gets_its_own_directory_and_a_private_key() {
         let dir = tempfile::tempdir().unwrap();
-        let ids = make_identities(dir.path(), &[("plant", &[]), ("router", &["router", "127.0.0.1"])])
-            .unwrap();
+        let ids = make_identities(
+            dir.path(),
+            &[("plant", &[]), ("router", &["router", "127.0.0.1"])],
+        )
+        .unwrap();
         assert_eq!(ids.len(), 2);
         assert_eq!(ids[1], Identity::find(dir.path(), "router").unwrap());
         let cert = std::fs::read_to_string(&ids[0].cert).unwrap();

@@ -11,7 +11,10 @@ use serde_json::Value;
 /// The router's `access_control` block for the pipeline in `namespace`.
 pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
     let keys = |topics: Vec<flatflow_msgs::TopicInfo>| -> Result<Vec<String>, BusError> {
-        topics.iter().map(|t| topic_key(namespace, t.name)).collect()
+        topics
+            .iter()
+            .map(|t| topic_key(namespace, t.name))
+            .collect()
     };
     let accesses = services()
         .iter()

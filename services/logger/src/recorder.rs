@@ -92,6 +92,11 @@ impl RecorderStats {
     pub fn total_rejected(&self) -> u64 {
         self.topics.values().map(|c| c.rejected).sum()
     }
+
+    /// Messages recorded on every topic.
+    pub fn recorded_total(&self) -> u64 {
+        self.topics.values().map(|c| c.recorded).sum()
+    }
 }
 
 /// Records pipeline messages to a bag and derives the Foxglove channels from them:

@@ -66,6 +66,7 @@ pub struct LoggerService<B: Bus> {
     raw: B::Raw,
     recorder: Recorder,
     reports: BTreeMap<String, Report>,
+    silence_limit: Option<Duration>,
 }
 
 impl<B: Bus> LoggerService<B> {
@@ -78,7 +79,17 @@ impl<B: Bus> LoggerService<B> {
             raw: bus.raw_subscriber(&names)?,
             recorder,
             reports: BTreeMap::new(),
+            silence_limit: None,
         })
+    }
+
+    /// Once the flight has begun, finish the bag (incomplete, naming who did not report)
+    /// when nothing has arrived for `limit`: the flight died (a peer crashed or timed out),
+    /// and a logger waiting for it forever would keep a container, a launcher or compose
+    /// waiting too.
+    pub fn with_silence_limit(mut self, limit: Duration) -> Self {
+        self.silence_limit = Some(limit);
+        self
     }
 
     /// Records until every service in `expected` has reported and everything it reported is
@@ -119,6 +130,18 @@ impl<B: Bus> LoggerService<B> {
                 }
                 None if stopping => return self.finish(expected),
                 None => {}
+            }
+            let began = self.recorder.stats().recorded_total() > 0;
+            if began
+                && self
+                    .silence_limit
+                    .is_some_and(|l| last_message.elapsed() >= l)
+            {
+                tracing::warn!(
+                    "nothing recorded for {:?}: the flight is over",
+                    self.silence_limit
+                );
+                return self.finish(expected);
             }
             let all_reported = expected.iter().all(|s| self.reports.contains_key(*s));
             if all_reported
