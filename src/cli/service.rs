@@ -211,6 +211,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
         transport,
         zenoh: ZenohOptions {
             alive_as: Some(a.name.name().to_string()),
+            drop_when_congested: service.realtime.is_some(),
             ..a.bus.zenoh(a.name.name())?
         },
         service,

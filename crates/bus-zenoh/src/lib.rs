@@ -15,7 +15,10 @@
 //! # Delivery: nothing is lost in lock-step
 //! - Publishers are reliable (zenoh's default `Reliability::Reliable`; the links are TCP)
 //!   with `CongestionControl::Block`: a full transmission queue blocks `publish` instead of
-//!   dropping the message.
+//!   dropping the message. In real time ([`ZenohOptions::drop_when_congested`]) they use
+//!   `CongestionControl::Drop`: a peer that cannot take a message (cut off, stalled) loses
+//!   it instead of stalling the publisher, and a router drops it instead of blocking its
+//!   forwarding for everyone.
 //! - Every typed subscriber has a FIFO handler of [`QUEUE_DEPTH`] = 256 samples (the raw
 //!   subscriber one such queue for all its topics). A full queue blocks the zenoh thread
 //!   delivering into it: for a publisher in the same session that is the publisher's own
@@ -61,6 +64,7 @@ use flatflow_bus::Subscriber;
 pub struct ZenohBus {
     session: Session,
     prefix: Arc<str>,
+    congestion: zenoh::qos::CongestionControl,
     _alive: Option<Arc<zenoh::liveliness::LivelinessToken>>,
 }
 
@@ -86,9 +90,15 @@ impl ZenohBus {
             )?)),
             None => None,
         };
+        let congestion = if options.drop_when_congested {
+            zenoh::qos::CongestionControl::Drop
+        } else {
+            zenoh::qos::CongestionControl::Block
+        };
         Ok(Self {
             session,
             prefix: prefix.into(),
+            congestion,
             _alive: alive,
         })
     }
@@ -149,7 +159,12 @@ impl Bus for ZenohBus {
     }
 
     fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Self::Pub<M>, BusError> {
-        ZenohPublisher::new(&self.session, self.key_expr(topic.name), topic)
+        ZenohPublisher::new(
+            &self.session,
+            self.key_expr(topic.name),
+            topic,
+            self.congestion,
+        )
     }
 
     fn subscriber<M: Message>(&self, topic: Topic<M>) -> Result<Self::Sub<M>, BusError> {

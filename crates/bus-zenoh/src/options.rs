@@ -77,6 +77,9 @@ pub struct ZenohOptions {
     pub tls: Option<ZenohTls>,
     /// zenoh's `access_control` block (a router's; `flatflow_secure::policy`). Default none.
     pub access_control: Option<serde_json::Value>,
+    /// Real time: publishers drop a message a congested link cannot take instead of
+    /// blocking (`CongestionControl::Drop`); default false (lock-step: nothing is lost).
+    pub drop_when_congested: bool,
 }
 
 impl Default for ZenohOptions {
@@ -90,6 +93,7 @@ impl Default for ZenohOptions {
             alive_as: None,
             tls: None,
             access_control: None,
+            drop_when_congested: false,
         }
     }
 }
@@ -201,6 +205,7 @@ mod tests {
             alive_as: None,
             tls: None,
             access_control: None,
+            drop_when_congested: false,
         };
         let c = options.to_config().unwrap();
         assert_eq!(c.get_json("mode").unwrap(), "\"client\"");

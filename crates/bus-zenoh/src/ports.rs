@@ -41,10 +41,15 @@ pub struct ZenohRaw {
 }
 
 impl<M: Message> ZenohPublisher<M> {
-    pub(crate) fn new(session: &Session, key: String, topic: Topic<M>) -> Result<Self, BusError> {
+    pub(crate) fn new(
+        session: &Session,
+        key: String,
+        topic: Topic<M>,
+        congestion: CongestionControl,
+    ) -> Result<Self, BusError> {
         let publisher = session
             .declare_publisher(key)
-            .congestion_control(CongestionControl::Block)
+            .congestion_control(congestion)
             .encoding(Encoding::APPLICATION_CDR)
             .wait()
             .map_err(|e| backend(format!("publisher on {}: {e}", topic.name)))?;
