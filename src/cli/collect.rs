@@ -123,7 +123,7 @@ fn fly_all(a: &CollectArgs, flights: &[(String, bool)]) -> Result<()> {
         let cfg = build(&choice)?;
         let bag = bag_path(&a.bags, traj, *reverse);
         bar.set_message(bag.display().to_string());
-        let s = run_inproc(&cfg, &bag, a.flight.service_options())
+        let s = run_inproc(&cfg, &bag, a.flight.service_options()?)
             .with_context(|| format!("flying {}", bag.display()))?;
         bar.println(format!(
             "{}: {} ticks in {:.1} s",

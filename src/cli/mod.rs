@@ -119,6 +119,28 @@ mod tests {
     use super::*;
 
     #[test]
+    fn out_of_range_timing_is_an_error_not_clamped() {
+        let lines = [
+            "flatflow run --timeout 0",
+            "flatflow run --speed 1e9",
+            "flatflow run --timeout nan",
+        ];
+        for line in lines {
+            let cli = Cli::try_parse_from(line.split_whitespace()).unwrap();
+            let Command::Run(a) = cli.command else {
+                panic!("{line} parses as run")
+            };
+            let e = a.flight.service_options().unwrap_err().to_string();
+            assert!(e.contains("must be between"), "{line}: {e}");
+        }
+        let ok = Cli::try_parse_from(["flatflow", "run", "--timeout", "5"]).unwrap();
+        let Command::Run(a) = ok.command else {
+            panic!()
+        };
+        assert!(a.flight.service_options().is_ok());
+    }
+
+    #[test]
     fn parses_the_documented_examples() {
         let ok = [
             "flatflow run --controller fmpc --constrained --trajectory 3 --seed 1 --bag bags/t3.mcap",

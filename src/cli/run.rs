@@ -109,8 +109,8 @@ impl FlightArgs {
         c
     }
 
-    /// Service options.
-    pub fn service_options(&self) -> ServiceOptions {
+    /// Service options; an out-of-range --timeout or --speed is an error.
+    pub fn service_options(&self) -> Result<ServiceOptions> {
         self.timing.options()
     }
 }
@@ -250,12 +250,12 @@ pub fn fly(
     flight: &FlightArgs,
 ) -> Result<f64> {
     if transport == TransportArg::Inproc {
-        return Ok(run_inproc(cfg, bag, flight.service_options())?.wall_s);
+        return Ok(run_inproc(cfg, bag, flight.service_options()?)?.wall_s);
     }
     let interrupted = super::interrupt_flag()?;
     let o = LaunchOptions {
         transport: transport.into(),
-        service: flight.service_options(),
+        service: flight.service_options()?,
         namespace: None,
         ready_timeout: Duration::from_secs(30),
         exe: None,

@@ -121,23 +121,25 @@ pub struct TimingArgs {
 
 impl TimingArgs {
     /// The service options these arguments describe.
-    pub fn options(&self) -> ServiceOptions {
-        let speed = if self.speed.is_finite() {
-            self.speed.clamp(0.01, 1000.0)
-        } else {
-            1.0
-        };
-        ServiceOptions {
-            timeout: Duration::from_secs_f64(if self.timeout.is_finite() {
-                self.timeout.clamp(0.1, 3600.0)
+    pub fn options(&self) -> Result<ServiceOptions> {
+        let within = |what: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(v)
             } else {
-                10.0
-            }),
+                Err(anyhow::anyhow!(
+                    "{what} must be between {lo} and {hi}, not {v}"
+                ))
+            }
+        };
+        let timeout = within("--timeout (s)", self.timeout, 0.1, 3600.0)?;
+        let speed = within("--speed", self.speed, 0.01, 1000.0)?;
+        Ok(ServiceOptions {
+            timeout: Duration::from_secs_f64(timeout),
             realtime: self.realtime.then_some(Realtime {
                 speed,
                 max_command_age_ticks: self.max_command_age,
             }),
-        }
+        })
     }
 }
 
@@ -203,7 +205,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
             .collect()
     });
     let transport: Transport = a.bus.transport.into();
-    let service = a.timing.options();
+    let service = a.timing.options()?;
     if transport == Transport::Zenoh && (service.realtime.is_none() || a.bus.tls.is_some()) {
         one_zenoh_thread();
     }
