@@ -23,19 +23,27 @@ asserts their bounds (in ticks and messages) on every submission.
 
 How the figures are measured: the plant logs the Unix time of tick 0; the test notes the
 Unix time of each docker command, so a fault and its repair land on a (fractional) tick.
-From the bag's `/plant/realtime` (one record per tick): *ticks fault to failsafe* is the first
-failsafe tick minus the fault's tick; *failsafe ticks* the length of the one contiguous
+From the plant's own account of its failsafe gaps (its log; the bag's `/plant/realtime`
+records, one per tick, must agree where they reached the logger): *ticks fault to failsafe*
+is the first failsafe tick minus the fault's tick; *failsafe ticks* the length of the one contiguous
 failsafe gap; *repair to control* the time from the repair command to the first tick after
 the gap (normal control). *Messages lost* are what the publishers' end-of-run reports
 counted and the bag does not hold. Bounds asserted by the tests: failsafe within 3 + 1
-ticks of the fault, normal control within 30 ticks (3 s) of the repair and to the end of the
+ticks of the fault (one more for the router restart, whose fault is noted when the command is
+issued: the router stops up to a tick later), normal control within 30 ticks (3 s) of the repair and to the end of the
 flight, the plant's container exits 0; for the logger kill, the cut bag opens with
 `flatflow` (`Bag::open`, `flatflow analyze`) and with the reference Python MCAP library
 (`scripts/mcap_count.py`, record by record up to the cut, as `mcap recover` keeps), both read
 the same messages, and the loss is at most one flush interval (1000 messages) plus three
 ticks of messages.
 
-Each cell: the value of every run, in order.
+Each cell: the value of every run, in order. For the logger kill, *messages lost estimate*
+is the pipeline's per-tick message rate (from the bag) times the ticks between the last
+flushed message and the kill; the bag's messages include the logger's derived `/tf` and
+`/viz` channels, which *messages recorded* (pipeline topics only) leaves out. When the
+router restarts, the plant's messages published during the outage are lost (zenoh keeps no
+history) and the logger exits 1 naming them, as it should: the bag is complete and says
+what it misses.
 """)
 
 

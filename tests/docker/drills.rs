@@ -141,6 +141,18 @@ fn plant_gaps(f: &Flight) -> Vec<(u64, u64)> {
 /// progress) ticks of the fault and ends within the recovery bound after the repair, normal
 /// control before and after it; the bag's `/plant/realtime` records agree with it.
 fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f64) -> Gap {
+    failsafe_gap_within(f, d, fault_tick, repair_tick, 0.0)
+}
+
+/// The same, with `slack` ticks more allowed before the failsafe (a fault noted when its
+/// command is issued rather than when it has taken effect).
+fn failsafe_gap_within(
+    f: &Flight,
+    d: &[RealtimeDiag],
+    fault_tick: f64,
+    repair_tick: f64,
+    slack: f64,
+) -> Gap {
     let gaps = plant_gaps(f);
     assert_eq!(gaps.len(), 1, "one failsafe gap: {gaps:?}");
     let (first, last) = gaps[0];
@@ -165,7 +177,7 @@ fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f6
         "no failsafe before the fault: {gap:?}"
     );
     assert!(
-        gap.to_failsafe() <= MAX_AGE + 1.0,
+        gap.to_failsafe() <= MAX_AGE + 1.0 + slack,
         "failsafe within {MAX_AGE} ticks of the fault: {gap:?}"
     );
     assert!(
@@ -295,6 +307,9 @@ fn drill_router_restarted_mid_flight() {
     let fault = f.tick_at(unix_now());
     docker(&["restart", "-t", "2", &f.p.container("router")]);
     let repair = f.tick_at(unix_now());
+    // The fault is noted when the restart is issued; the router stops on SIGTERM up to a
+    // tick later, and commands pass until then.
+    let slack = 1.0;
     assert_eq!(f.exit_code("plant"), 0, "the flight goes on");
     let logger = f.exit_code("logger");
     for (s, at) in services.iter().zip(&started) {
@@ -305,7 +320,7 @@ fn drill_router_restarted_mid_flight() {
         );
     }
     let (bag, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair);
+    let g = failsafe_gap_within(&f, &d, fault, repair, slack);
     let (lost, which) = lost_messages(&bag);
     let mut figures = gap_figures(&g);
     figures["messages_lost"] = lost.into();
