@@ -21,15 +21,6 @@ use std::time::Duration;
 
 const EXE: &str = env!("CARGO_BIN_EXE_flatflow");
 
-/// zenoh's runtimes on one thread in this process too, as `flatflow` does for every TLS
-/// session (zenoh 1.10's TLS link is not safe on several threads: src/cli/service.rs).
-fn one_zenoh_thread() {
-    std::env::set_var(
-        "ZENOH_RUNTIME",
-        "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx), app: (handover: rx))",
-    );
-}
-
 fn certs(dir: &Path) {
     let out = Command::new(EXE).arg("certs").arg(dir).output().unwrap();
     assert!(
@@ -58,7 +49,8 @@ struct Secure {
 
 impl Secure {
     fn start(dir: &Path) -> Self {
-        one_zenoh_thread();
+        // This process's TLS sessions on one thread too, as flatflow's (not safe on several).
+        flatflow_bus_zenoh::run_on_one_thread();
         let certs_dir = dir.join("certs");
         certs(&certs_dir);
         let endpoint = format!("tls/127.0.0.1:{}", free_port());

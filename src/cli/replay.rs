@@ -54,9 +54,7 @@ pub fn main(a: ReplayArgs) -> Result<()> {
         }
     }
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
-    if a.bus.tls.is_some() {
-        super::service::one_zenoh_thread();
-    }
+    super::service::zenoh_on_one_thread(a.bus.tls.is_some(), false);
     let n = match Transport::from(a.bus.transport) {
         Transport::Iceoryx2 => play(&IceoryxBus::new(&a.bus.namespace)?, &bag, &a)?,
         Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, &bag, &a)?,

@@ -54,9 +54,7 @@ pub fn main(a: RouterArgs) -> Result<()> {
         ),
         None => (None, None),
     };
-    if tls.is_some() {
-        super::service::one_zenoh_thread();
-    }
+    super::service::zenoh_on_one_thread(tls.is_some(), false);
     let secure = if tls.is_some() {
         format!("mutual TLS, access control for namespace {}", a.namespace)
     } else {

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use flatflow::process::{run_service, ProcessOptions, ServiceKind, Transport};
-use flatflow_bus_zenoh::{Mode, ZenohOptions, ZenohTls};
+use flatflow_bus_zenoh::{run_on_one_thread, Mode, ZenohOptions, ZenohTls};
 use flatflow_core::config::RunConfig;
 use flatflow_service::{Realtime, ServiceOptions};
 use std::path::{Path, PathBuf};
@@ -171,24 +171,17 @@ pub struct ServiceArgs {
     pub startup_grace_ms: u64,
 }
 
-/// zenoh's runtimes in lock-step: all of them (rx, tx, ...) on one worker thread, unless
-/// `ZENOH_RUNTIME` says otherwise. A hop then wakes one zenoh thread on each side instead of
-/// handing a message from one runtime's thread to another's: the 314 s flight ran at a median
-/// 145x instead of 131x (BENCHMARKS.md). Not in real time: there a consumer can fall behind,
-/// and a receive callback blocked on its full queue would then stall the same process's sends
-/// too; in lock-step every queue holds about one tick of messages, far below its depth.
-/// Always over TLS, in real time too, and in a TLS router: zenoh 1.10's TLS link reads and
-/// writes one rustls stream from two tasks at once (`zenoh-link-tls` `unicast.rs`, one socket
-/// behind two mutexes); on several threads that raced, and links died mid-flight ("TX task
-/// failed: handshake not complete", once an invalid-opcode trap in a `tx-0` thread): 6 of 9
-/// secure lock-step flights stalled. With every session on one thread, 6 of 6 completed.
-const ONE_ZENOH_THREAD: &str =
-    "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx), app: (handover: rx))";
-
-pub(crate) fn one_zenoh_thread() {
-    if std::env::var_os("ZENOH_RUNTIME").is_none() {
-        // Before zenoh reads it (at its first session) and before this process has threads.
-        std::env::set_var("ZENOH_RUNTIME", ONE_ZENOH_THREAD);
+/// Whether this process runs zenoh on one thread ([`run_on_one_thread`]). In lock-step: a hop
+/// then wakes one zenoh thread on each side instead of handing a message from one runtime's
+/// thread to another's (the 314 s flight ran at a median 145x instead of 131x, BENCHMARKS.md).
+/// Not in real time over plain TCP: there a consumer can fall behind, and a receive callback
+/// blocked on its full queue would then stall the same process's sends too (in lock-step every
+/// queue holds about one tick, far below its depth). Always over TLS, which is not safe on
+/// several threads; real-time publishers then drop rather than block, so a stalled peer cannot
+/// stall that thread.
+pub(crate) fn zenoh_on_one_thread(tls: bool, lock_step: bool) {
+    if tls || lock_step {
+        run_on_one_thread();
     }
 }
 
@@ -206,8 +199,8 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     });
     let transport: Transport = a.bus.transport.into();
     let service = a.timing.options()?;
-    if transport == Transport::Zenoh && (service.realtime.is_none() || a.bus.tls.is_some()) {
-        one_zenoh_thread();
+    if transport == Transport::Zenoh {
+        zenoh_on_one_thread(a.bus.tls.is_some(), service.realtime.is_none());
     }
     let o = ProcessOptions {
         transport,

@@ -35,6 +35,21 @@ pub fn ready(mut c: std::process::Child, what: &str) -> std::process::Child {
     c
 }
 
+/// Runs `program` with `args`; panics with its stderr if it fails; returns its stdout, trimmed.
+pub fn run_ok(program: &str, args: &[&str]) -> String {
+    let out = std::process::Command::new(program)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("{program} runs: {e}"));
+    assert!(
+        out.status.success(),
+        "{program} {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
 /// A free TCP port on the loopback (for a zenoh endpoint).
 pub fn free_port() -> u16 {
     let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");

@@ -105,7 +105,8 @@ struct Gap {
     first_failsafe: u64,
     last_failsafe: u64,
     repair_tick: f64,
-    ticks: usize,
+    /// `/plant/realtime` records in the bag.
+    records: usize,
 }
 
 impl Gap {
@@ -140,13 +141,9 @@ fn plant_gaps(f: &Flight) -> Vec<(u64, u64)> {
 /// One failsafe gap (the plant's account) that starts within `MAX_AGE` (+1 for the tick in
 /// progress) ticks of the fault and ends within the recovery bound after the repair, normal
 /// control before and after it; the bag's `/plant/realtime` records agree with it.
-fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f64) -> Gap {
-    failsafe_gap_within(f, d, fault_tick, repair_tick, 0.0)
-}
-
-/// The same, with `slack` ticks more allowed before the failsafe (a fault noted when its
-/// command is issued rather than when it has taken effect).
-fn failsafe_gap_within(
+/// `slack`: ticks more allowed before the failsafe, for a fault noted when its command is
+/// issued rather than when it has taken effect.
+fn failsafe_gap(
     f: &Flight,
     d: &[RealtimeDiag],
     fault_tick: f64,
@@ -170,7 +167,7 @@ fn failsafe_gap_within(
         first_failsafe: first,
         last_failsafe: last,
         repair_tick,
-        ticks: d.len(),
+        records: d.len(),
     };
     assert!(
         first as f64 >= fault_tick,
@@ -214,7 +211,7 @@ fn gap_figures(g: &Gap) -> serde_json::Value {
         "ticks_fault_to_failsafe": (g.to_failsafe() * 10.0).round() / 10.0,
         "failsafe_ticks": g.last_failsafe - g.first_failsafe + 1,
         "repair_to_control_s": (g.repair_to_control_s() * 100.0).round() / 100.0,
-        "realtime_records_in_bag": g.ticks,
+        "realtime_records_in_bag": g.records,
     })
 }
 
@@ -249,7 +246,7 @@ fn drill_killed_controller_means_hover_then_its_restart_takes_over() {
     assert_eq!(f.exit_code("plant"), 0, "the plant flies through the gap");
     assert_eq!(f.exit_code("logger"), 0, "the bag is complete");
     let (_, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair);
+    let g = failsafe_gap(&f, &d, fault, repair, 0.0);
     record("controller killed, restarted 2 s later", gap_figures(&g));
 }
 
@@ -267,7 +264,7 @@ fn drill_controller_cut_off_for_two_seconds() {
     assert_eq!(f.exit_code("plant"), 0, "the plant flies through the cut");
     let logger = f.exit_code("logger");
     let (bag, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair);
+    let g = failsafe_gap(&f, &d, fault, repair, 0.0);
     let (lost, which) = lost_messages(&bag);
     let mut figures = gap_figures(&g);
     figures["messages_lost"] = lost.into();
@@ -320,7 +317,7 @@ fn drill_router_restarted_mid_flight() {
         );
     }
     let (bag, d) = f.realtime();
-    let g = failsafe_gap_within(&f, &d, fault, repair, slack);
+    let g = failsafe_gap(&f, &d, fault, repair, slack);
     let (lost, which) = lost_messages(&bag);
     let mut figures = gap_figures(&g);
     figures["messages_lost"] = lost.into();

@@ -3,8 +3,13 @@
 //! `down -v` when the test ends, so that no container, network or volume is left behind.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::time::{Duration, Instant};
+
+/// The longest one compose command may take: a lock-step flight is about 5 s, a real-time
+/// one 20 s, plus container start-up.
+const COMPOSE_LIMIT: Duration = Duration::from_secs(180);
 
 /// The variables compose.yaml reads; a test sets them explicitly, never inherits them.
 pub const VARIABLES: [&str; 11] = [
@@ -141,15 +146,36 @@ impl Project {
         self.run_files(&["compose.yaml"], vars, args)
     }
 
+    /// Runs compose to its end, or kills it after [`COMPOSE_LIMIT`]: a hung flight must not
+    /// hang the test suite.
     pub fn run_files(&self, files: &[&str], vars: &[(&str, &str)], args: &[&str]) -> Up {
-        let out: Output = self
+        let log = self.dir.path().join("compose.log");
+        let file = std::fs::File::create(&log).unwrap();
+        let mut child = self
             .compose_files(files, vars, args)
-            .output()
+            .stdout(file.try_clone().unwrap())
+            .stderr(file)
+            .spawn()
             .expect("compose runs");
+        let deadline = Instant::now() + COMPOSE_LIMIT;
+        let status = loop {
+            if let Some(status) = child.try_wait().unwrap() {
+                break Some(status);
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        let mut text = std::fs::read_to_string(&log).unwrap_or_default();
+        if status.is_none() {
+            text += &format!("\n*** compose {args:?} killed after {COMPOSE_LIMIT:?} ***");
+        }
         Up {
-            ok: out.status.success(),
-            text: String::from_utf8_lossy(&out.stdout).to_string()
-                + &String::from_utf8_lossy(&out.stderr),
+            ok: status.is_some_and(|s| s.success()),
+            text,
         }
     }
 
@@ -233,17 +259,7 @@ impl Drop for Project {
 
 /// Runs docker with these arguments; panics with its output if it fails.
 pub fn docker(args: &[&str]) -> String {
-    let out = Command::new("docker")
-        .args(args)
-        .output()
-        .expect("docker runs");
-    assert!(
-        out.status.success(),
-        "docker {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).trim().to_string()
+    super::common::run_ok("docker", args)
 }
 
 pub fn owner(path: &Path) -> u32 {

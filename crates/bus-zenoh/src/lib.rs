@@ -48,7 +48,7 @@ mod options;
 mod ports;
 
 pub use alive::AliveWatch;
-pub use options::{Mode, ZenohOptions, ZenohTls};
+pub use options::{run_on_one_thread, Mode, ZenohOptions, ZenohTls};
 pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
 
 use flatflow_bus::{Bus, BusError};

@@ -17,6 +17,22 @@ pub struct ZenohTls {
     pub key: PathBuf,
 }
 
+/// zenoh's runtimes (rx, tx, acceptor, net, app) all on one worker thread.
+const ONE_THREAD_RUNTIME: &str =
+    "(rx: (worker_threads: 1), tx: (handover: rx), acc: (handover: rx), net: (handover: rx), app: (handover: rx))";
+
+/// Runs every zenoh session this process opens on one thread, unless `ZENOH_RUNTIME` says
+/// otherwise. Call it before the first session and before the process has threads (zenoh
+/// reads the variable once). Required over TLS: zenoh 1.10's TLS link reads and writes one
+/// rustls stream from two tasks (`zenoh-link-tls` `unicast.rs`, one socket behind two
+/// mutexes), which raced on several threads and killed links mid-flight ("TX task failed:
+/// handshake not complete", once an invalid-opcode trap in a `tx-0` thread).
+pub fn run_on_one_thread() {
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        std::env::set_var("ZENOH_RUNTIME", ONE_THREAD_RUNTIME);
+    }
+}
+
 /// How long a client waits for its router to accept the connection, ms.
 pub const CLIENT_CONNECT_TIMEOUT_MS: u64 = 10_000;
 

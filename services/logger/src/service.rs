@@ -100,6 +100,8 @@ impl<B: Bus> LoggerService<B> {
         stop: &AtomicBool,
     ) -> Result<LoggerOutcome, LoggerError> {
         let mut last_message = Instant::now();
+        // The flight has begun once something was recorded; asked only until then.
+        let mut began = false;
         loop {
             let stopping = stop.load(Ordering::SeqCst);
             let wait = if stopping {
@@ -131,7 +133,7 @@ impl<B: Bus> LoggerService<B> {
                 None if stopping => return self.finish(expected),
                 None => {}
             }
-            let began = self.recorder.stats().recorded_total() > 0;
+            began = began || self.recorder.stats().recorded_total() > 0;
             if began
                 && self
                     .silence_limit
