@@ -31,12 +31,7 @@ fn certs(dir: &Path) {
 }
 
 fn identity(dir: &Path, name: &str) -> ZenohTls {
-    let d = dir.join(name);
-    ZenohTls {
-        root_ca: d.join("ca.pem"),
-        cert: d.join("cert.pem"),
-        key: d.join("key.pem"),
-    }
+    flatflow_secure::find_identity(dir, name).expect("flatflow certs made it")
 }
 
 /// A secure router and the pipeline's services on it, in their own namespace.

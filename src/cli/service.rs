@@ -93,12 +93,7 @@ impl BusArgs {
 
 /// The TLS files of `identity` in a directory made by `flatflow certs`.
 pub fn tls_of(dir: &Path, identity: &str) -> Result<ZenohTls> {
-    let id = flatflow_secure::Identity::find(dir, identity)?;
-    Ok(ZenohTls {
-        root_ca: id.ca,
-        cert: id.cert,
-        key: id.key,
-    })
+    Ok(flatflow_secure::find_identity(dir, identity)?)
 }
 
 /// Lock-step timeout and real-time mode, shared by `run` and `service`.

@@ -1,5 +1,6 @@
 //! A certificate authority and one identity per service, written as PEM files.
 
+use flatflow_bus_zenoh::ZenohTls;
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
     KeyUsagePurpose,
@@ -38,34 +39,22 @@ pub enum SecureError {
     BadName(String),
 }
 
-/// The files of one identity.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Identity {
-    /// The CA certificate every peer is checked against.
-    pub ca: PathBuf,
-    /// This identity's certificate (common name = its name).
-    pub cert: PathBuf,
-    /// Its private key.
-    pub key: PathBuf,
-}
-
-impl Identity {
-    /// The identity `name` in a directory made by [`make_identities`], checked to exist.
-    pub fn find(dir: &Path, name: &str) -> Result<Self, SecureError> {
-        let d = dir.join(name);
-        let id = Self {
-            ca: d.join("ca.pem"),
-            cert: d.join("cert.pem"),
-            key: d.join("key.pem"),
-        };
-        if [&id.ca, &id.cert, &id.key].iter().all(|p| p.is_file()) {
-            Ok(id)
-        } else {
-            Err(SecureError::Missing {
-                name: name.into(),
-                dir: dir.into(),
-            })
-        }
+/// The identity `name` in a directory made by [`make_identities`], checked to exist, as
+/// the zenoh backend's TLS settings.
+pub fn find_identity(dir: &Path, name: &str) -> Result<ZenohTls, SecureError> {
+    let d = dir.join(name);
+    let id = ZenohTls {
+        root_ca: d.join("ca.pem"),
+        cert: d.join("cert.pem"),
+        key: d.join("key.pem"),
+    };
+    if [&id.root_ca, &id.cert, &id.key].iter().all(|p| p.is_file()) {
+        Ok(id)
+    } else {
+        Err(SecureError::Missing {
+            name: name.into(),
+            dir: dir.into(),
+        })
     }
 }
 
@@ -109,7 +98,7 @@ fn check_name(name: &str) -> Result<(), SecureError> {
 pub fn make_identities(
     dir: &Path,
     names: &[(&str, &[&str])],
-) -> Result<Vec<Identity>, SecureError> {
+) -> Result<Vec<ZenohTls>, SecureError> {
     let ca_key = KeyPair::generate().map_err(generate("ca"))?;
     let mut ca = CertificateParams::new(Vec::<String>::new()).map_err(generate("ca"))?;
     ca.distinguished_name
@@ -138,7 +127,7 @@ pub fn make_identities(
             write(d.join("ca.pem"), &ca_cert.pem())?;
             write(d.join("cert.pem"), &cert.pem())?;
             write(d.join("key.pem"), &key.serialize_pem())?;
-            Identity::find(dir, name)
+            find_identity(dir, name)
         })
         .collect()
 }
@@ -156,7 +145,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!(ids.len(), 2);
-        assert_eq!(ids[1], Identity::find(dir.path(), "router").unwrap());
+        assert_eq!(ids[1], find_identity(dir.path(), "router").unwrap());
         let cert = std::fs::read_to_string(&ids[0].cert).unwrap();
         assert!(cert.starts_with("-----BEGIN CERTIFICATE-----"));
         use std::os::unix::fs::PermissionsExt;
@@ -168,7 +157,7 @@ mod tests {
     #[test]
     fn a_missing_or_badly_named_identity_is_a_clear_error() {
         let dir = tempfile::tempdir().unwrap();
-        let e = Identity::find(dir.path(), "plant").unwrap_err().to_string();
+        let e = find_identity(dir.path(), "plant").unwrap_err().to_string();
         assert!(e.contains("flatflow certs"), "{e}");
         assert!(make_identities(dir.path(), &[("../x", &[])]).is_err());
     }

@@ -9,7 +9,7 @@
 //!   consumes; [`pipeline_policy`] reads both from the registry (`flatflow_msgs::graph`),
 //!   so nothing here lists topics.
 //!
-//! The TLS settings themselves are the zenoh backend's (`flatflow_bus_zenoh::ZenohTls`).
+//! An identity is handed out as the zenoh backend's TLS settings (`flatflow_bus_zenoh::ZenohTls`).
 #![deny(missing_docs)]
 
 pub mod acl;
@@ -17,5 +17,5 @@ pub mod certs;
 mod pipeline;
 
 pub use acl::{policy, Access};
-pub use certs::{make_identities, Identity, SecureError};
+pub use certs::{find_identity, make_identities, SecureError};
 pub use pipeline::pipeline_policy;
