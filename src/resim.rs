@@ -115,7 +115,7 @@ fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
     // Inputs are all queued at once: a generous timeout only matters if the bag is cut.
     let opts = ServiceOptions {
         timeout: Duration::from_secs(2),
-        realtime: None,
+        ..Default::default()
     };
     services::build(bus, kind, cfg, opts)
 }

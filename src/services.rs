@@ -10,7 +10,7 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_estimator::{EstimatorService, EstimatorStats};
 use flatflow_logger::{LoggerService, Recorder};
-use flatflow_msgs::ServiceKind;
+use flatflow_msgs::{RunFacts, ServiceKind};
 use flatflow_plant::{Plant, PlantStats};
 use flatflow_reference::ReferenceService;
 use flatflow_service::{ServiceError, ServiceOptions};
@@ -32,18 +32,21 @@ pub enum Ran {
 pub type Job = Box<dyn FnOnce() -> Result<Ran, ServiceError> + Send>;
 
 /// Builds the publishing service `kind` on `bus` as `cfg` describes it (the logger records
-/// a bag: [`logger`]).
+/// a bag: [`logger`]); what it receives is checked against the run's facts ([`facts`]).
 pub fn build<B: Bus>(
     bus: &B,
     kind: ServiceKind,
     cfg: &RunConfig,
     opts: ServiceOptions,
 ) -> Result<Job> {
-    let traj =
-        || Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory");
+    let traj = trajectory(cfg)?;
+    let opts = ServiceOptions {
+        run: Some(facts(cfg, &traj)),
+        ..opts
+    };
     Ok(match kind {
         ServiceKind::Plant => {
-            let s = Plant::for_trajectory(bus, cfg, &traj()?, opts)?;
+            let s = Plant::for_trajectory(bus, cfg, &traj, opts)?;
             Box::new(move || s.run().map(Ran::Plant))
         }
         ServiceKind::Estimator => {
@@ -52,7 +55,7 @@ pub fn build<B: Bus>(
         }
         ServiceKind::Reference => {
             let window = flatflow_controller::window_len(cfg);
-            let s = ReferenceService::for_trajectory(bus, cfg, traj()?, window, opts)?;
+            let s = ReferenceService::for_trajectory(bus, cfg, traj, window, opts)?;
             Box::new(move || s.run().map(|_| Ran::Done))
         }
         ServiceKind::Shaper => {
@@ -68,10 +71,22 @@ pub fn build<B: Bus>(
     })
 }
 
-/// The logger on `bus`, recording into a new bag at `bag` whose metadata describes `cfg`.
+fn trajectory(cfg: &RunConfig) -> Result<Trajectory> {
+    Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")
+}
+
+/// What every receiver of a flight under `cfg` along `traj` checks messages against.
+pub fn facts(cfg: &RunConfig, traj: &Trajectory) -> RunFacts {
+    let window = flatflow_controller::window_len(cfg);
+    flatflow_service::run_facts(cfg, traj.duration_s(), window)
+}
+
+/// The logger on `bus`, recording into a new bag at `bag` whose metadata describes `cfg`,
+/// only the messages plausible in that run.
 pub fn logger<B: Bus>(bus: &B, cfg: &RunConfig, bag: &Path) -> Result<LoggerService<B>> {
     let recorder = Recorder::create(bag, &bag_metadata(cfg, bus.backend()), Default::default())
-        .with_context(|| format!("creating bag {}", bag.display()))?;
+        .with_context(|| format!("creating bag {}", bag.display()))?
+        .checking(facts(cfg, &trajectory(cfg)?));
     Ok(LoggerService::new(bus, recorder)?)
 }
 

@@ -9,51 +9,8 @@ use flatflow_bag::Bag;
 use flatflow_core::config::ControllerKind;
 use flatflow_msgs::topics;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::Duration;
-
-struct Services {
-    transport: &'static str,
-    exe: &'static str,
-    config: std::path::PathBuf,
-    ns: String,
-    endpoint: String,
-}
-
-impl Services {
-    fn start(&self, name: &str, extra: &[&str]) -> Child {
-        let c = Command::new(self.exe)
-            .args([
-                "service",
-                name,
-                "--transport",
-                self.transport,
-                "--realtime",
-                "--namespace",
-                &self.ns,
-                "--config",
-            ])
-            .arg(&self.config)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("service starts");
-        ready(c, name)
-    }
-
-    /// zenoh: the others connect to the logger's endpoint; iceoryx2 needs no address.
-    fn connect(&self) -> Vec<&str> {
-        self.endpoint_args("--connect")
-    }
-
-    fn endpoint_args(&self, flag: &'static str) -> Vec<&str> {
-        match self.transport {
-            "zenoh" => vec![flag, &self.endpoint],
-            _ => Vec::new(),
-        }
-    }
-}
 
 fn failsafe_flags(bag: &Path) -> Vec<(u64, u8)> {
     let bag = Bag::open(bag).unwrap();
@@ -81,13 +38,7 @@ fn killed_controller_then_restarted(transport: &'static str) {
     let config = dir.path().join("run.toml");
     std::fs::write(&config, cfg.to_toml()).unwrap();
     let bag = dir.path().join("rt.mcap");
-    let s = Services {
-        transport,
-        exe: env!("CARGO_BIN_EXE_flatflow"),
-        config,
-        ns: format!("rt{transport}{}", std::process::id()),
-        endpoint: format!("tcp/127.0.0.1:{}", free_port()),
-    };
+    let s = Processes::new(transport, config, "rt", true);
     let mut logger_args = s.endpoint_args("--listen");
     logger_args.extend(["--bag", bag.to_str().unwrap()]);
     let mut logger = s.start("logger", &logger_args);

@@ -200,6 +200,7 @@ fn forged_commands_with_another_services_certificate_are_denied_at_the_router() 
                     theta_cmd_rad: -0.3,
                     psid_cmd_radps: 1.0,
                     mode: 0,
+                    ..Default::default()
                 };
                 forge.publish(bad).unwrap();
                 forged2.fetch_add(1, Ordering::SeqCst);

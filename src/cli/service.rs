@@ -134,6 +134,7 @@ impl TimingArgs {
                 speed,
                 max_command_age_ticks: self.max_command_age,
             }),
+            run: None, // the registry's builder fills in the run's facts
         })
     }
 }

@@ -104,3 +104,78 @@ pub fn assert_same_bags(a: &std::path::Path, b: &std::path::Path, what: &str) {
         assert!(msgs == &cb[topic], "{what}: {topic} differs");
     }
 }
+
+/// The pipeline's services as `flatflow service` processes of one namespace on one
+/// transport: on zenoh the logger listens and the others connect to it.
+pub struct Processes {
+    /// zenoh or iceoryx2.
+    pub transport: &'static str,
+    /// The run file every service reads.
+    pub config: PathBuf,
+    /// The namespace (unique per test).
+    pub ns: String,
+    /// The logger's zenoh endpoint.
+    pub endpoint: String,
+    /// Real-time mode.
+    pub realtime: bool,
+}
+
+impl Processes {
+    /// Services of namespace `<tag><pid>` reading `config`.
+    pub fn new(transport: &'static str, config: PathBuf, tag: &str, realtime: bool) -> Self {
+        Self {
+            transport,
+            config,
+            ns: format!("{tag}{transport}{}", std::process::id()),
+            endpoint: format!("tcp/127.0.0.1:{}", free_port()),
+            realtime,
+        }
+    }
+
+    /// Starts service `name` with `extra` arguments; returns once it printed READY.
+    pub fn start(&self, name: &str, extra: &[&str]) -> std::process::Child {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"));
+        c.args(["service", name, "--transport", self.transport])
+            .args(["--namespace", &self.ns, "--config"])
+            .arg(&self.config)
+            .args(extra)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::inherit());
+        if self.realtime {
+            c.arg("--realtime");
+        }
+        ready(c.spawn().expect("service starts"), name)
+    }
+
+    /// zenoh: the others connect to the logger's endpoint; iceoryx2 needs no address.
+    pub fn connect(&self) -> Vec<&str> {
+        self.endpoint_args("--connect")
+    }
+
+    /// `flag endpoint` on zenoh, nothing on iceoryx2.
+    pub fn endpoint_args(&self, flag: &'static str) -> Vec<&str> {
+        match self.transport {
+            "zenoh" => vec![flag, &self.endpoint],
+            _ => Vec::new(),
+        }
+    }
+
+    /// Starts every service, the logger (recording to `bag`) first and the plant last.
+    pub fn start_all(&self, bag: &std::path::Path) -> Vec<std::process::Child> {
+        let mut logger_args = self.endpoint_args("--listen");
+        logger_args.extend(["--bag", bag.to_str().expect("UTF-8 path")]);
+        let mut all = vec![self.start("logger", &logger_args)];
+        for name in ["estimator", "reference", "shaper", "controller", "plant"] {
+            all.push(self.start(name, &self.connect()));
+        }
+        all
+    }
+}
+
+/// Waits for every child; panics unless each exited successfully.
+pub fn wait_all_ok(children: Vec<std::process::Child>) {
+    for mut c in children {
+        let status = c.wait().expect("wait");
+        assert!(status.success(), "a service failed: {status}");
+    }
+}

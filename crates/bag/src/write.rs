@@ -134,6 +134,21 @@ impl BagWriter {
         Ok(writer)
     }
 
+    /// Adds `metadata` to the run's ([`METADATA_NAME`] again: readers merge the records, the
+    /// later one winning per key), e.g. what was learned only during the recording.
+    pub fn add_metadata(&mut self, metadata: &BTreeMap<String, String>) -> Result<(), BagError> {
+        let record = Metadata {
+            name: METADATA_NAME.to_owned(),
+            metadata: metadata.clone(),
+        };
+        self.mcap
+            .write_metadata(&record)
+            .map_err(|source| BagError::Write {
+                path: self.path.clone(),
+                source,
+            })
+    }
+
     /// The bag's path.
     pub fn path(&self) -> &Path {
         &self.path

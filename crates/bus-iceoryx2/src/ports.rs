@@ -257,7 +257,9 @@ fn wait(listener: &Listener<Ipc>, deadline: Option<Instant>) -> Result<bool, Bus
             if left.is_zero() {
                 return Ok(false);
             }
-            listener.timed_wait(|_| {}, left)
+            // iceoryx2 sets the wait as a socket timeout in whole microseconds, and a
+            // timeout of 0 us is no timeout: never ask for less than 1 us.
+            listener.timed_wait(|_| {}, left.max(Duration::from_micros(1)))
         }
         None => listener.blocking_wait(|_| {}),
     };

@@ -261,4 +261,18 @@ fn header_access<B: Bus>(_bus: B) {
     m.header_mut().seq = 9;
     assert_eq!(m.header().seq, 9);
 }
+
+/// Waits of any length end: a timeout below a microsecond (what a real-time loop's deadline
+/// leaves) returns instead of blocking (a socket timeout of 0 us means "never" to Linux).
+fn tiny_timeouts_return<B: Bus>(bus: B) {
+    let mut sub = bus.subscriber(topics::CLOCK).unwrap();
+    let (done, waited) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for ns in [0, 1, 500, 999, 1_000, 1_500] {
+            assert_eq!(sub.recv_timeout(Duration::from_nanos(ns)).unwrap(), None);
+        }
+        done.send(()).unwrap();
+    });
+    assert!(waited.recv_timeout(WAIT).is_ok(), "a sub-microsecond wait blocked");
+}
 }

@@ -39,10 +39,30 @@ impl OnnxNet {
     /// Loads and optimizes a model; a file that does not parse, or whose single input and
     /// output are not `[batch, 12]` and `[batch, 6]` floats, is an error.
     pub fn load(path: &Path) -> Result<Self, InferError> {
+        let bytes = std::fs::read(path).map_err(|e| InferError::Model {
+            path: path.to_owned(),
+            reason: e.to_string(),
+        })?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// [`OnnxNet::load`] of a model already read (`origin` names it in errors). Tensors of
+    /// the graph (initializers, node attributes) stored outside the model (ONNX external
+    /// data) are refused: a model file must not make the shaper read other files.
+    pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Self, InferError> {
+        let path = origin;
         let err = onnx_err(path);
-        // Read and decode the file once: the protobuf gives the metadata and the model.
+        // Decode the bytes once: the protobuf gives the metadata and the model.
         let onnx = tract_onnx::onnx();
-        let proto = onnx.proto_model_for_path(path).map_err(&err)?;
+        let proto = onnx.proto_model_for_read(&mut &bytes[..]).map_err(&err)?;
+        if let Some(name) = external_tensor(&proto) {
+            return Err(InferError::Model {
+                path: path.to_owned(),
+                reason: format!(
+                    "tensor {name:?} is stored outside the model file (external data); refused"
+                ),
+            });
+        }
         let model = onnx.model_for_proto_model(&proto).map_err(&err)?;
         let typed = model.clone().into_typed().map_err(&err)?;
         check_io(&typed).map_err(|reason| InferError::Model {
@@ -122,6 +142,19 @@ impl OnnxNet {
             })
             .collect())
     }
+}
+
+/// The name of a tensor of the top-level graph whose data lives in another file, if any.
+fn external_tensor(proto: &tract_onnx::pb::ModelProto) -> Option<String> {
+    let external = tract_onnx::pb::tensor_proto::DataLocation::External as i32;
+    let graph = proto.graph.as_ref()?;
+    let attributes = graph.node.iter().flat_map(|n| &n.attribute);
+    graph
+        .initializer
+        .iter()
+        .chain(attributes.filter_map(|a| a.t.as_ref()))
+        .find(|t| t.data_location == Some(external))
+        .map(|t| t.name.clone())
 }
 
 /// tract's code generation without its declutter pass (`into_optimized` runs both): for

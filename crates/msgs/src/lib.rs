@@ -56,12 +56,14 @@ macro_rules! message {
 
 mod codec;
 pub mod graph;
+pub mod plausible;
 mod system;
 mod types;
 pub mod viz;
 
 pub use codec::{decode, decode_any, encode, encode_into, MsgError, CDR_LE_HEADER};
 pub use graph::{service_bit, topics, ServiceKind, ServiceSpec};
+pub use plausible::{Checker, Implausible, Plausible, RunFacts};
 pub use system::*;
 pub use types::*;
 
@@ -84,9 +86,19 @@ pub trait Transportable {}
 #[cfg(not(feature = "iceoryx2"))]
 impl<T> Transportable for T {}
 
-/// A bus message: fixed size, plain data, with a schema and a header.
+/// A bus message: fixed size, plain data, with a schema, a header and its plausibility
+/// checks.
 pub trait Message:
-    Copy + Send + Sync + 'static + Serialize + DeserializeOwned + PartialEq + Debug + Transportable
+    Copy
+    + Send
+    + Sync
+    + 'static
+    + Serialize
+    + DeserializeOwned
+    + PartialEq
+    + Debug
+    + Transportable
+    + Plausible
 {
     /// ROS 2 type name, e.g. `flatflow_msgs/msg/Measurement`.
     const TYPE_NAME: &'static str;

@@ -72,7 +72,21 @@ pub struct TopicCount {
     pub published: u64,
 }
 
-/// What a service published over the run, sent once when it ends.
+/// Messages a service received on one topic and refused.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
+#[cfg_attr(feature = "iceoryx2", type_name("flatflow_msgs/msg/TopicRejections"))]
+pub struct TopicRejections {
+    /// Topic name.
+    pub topic: [u8; TOPIC_NAME_LEN],
+    /// Bytes that did not decode (form: encoding, length, non-finite floats).
+    pub malformed: u64,
+    /// Decoded but not believed ([`crate::plausible`]).
+    pub implausible: u64,
+}
+
+/// What a service published over the run, and what it refused, sent once when it ends.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "iceoryx2", derive(ZeroCopySend))]
@@ -86,11 +100,21 @@ pub struct Report {
     pub len: u32,
     /// Per-topic counts.
     pub counts: [TopicCount; MAX_REPORTED_TOPICS],
+    /// Valid entries of `rejected`.
+    pub rejected_len: u32,
+    /// Per subscribed topic, what was refused.
+    pub rejected: [TopicRejections; MAX_REPORTED_TOPICS],
 }
 
 impl Report {
-    /// A report of `service` at `stamp_ns`; topics beyond the capacity are dropped.
-    pub fn new(service: &str, stamp_ns: u64, counts: &[(&str, u64)]) -> Self {
+    /// A report of `service` at `stamp_ns`: published counts per topic, and (topic,
+    /// malformed, implausible) per subscribed topic; entries beyond the capacity are dropped.
+    pub fn new(
+        service: &str,
+        stamp_ns: u64,
+        counts: &[(&str, u64)],
+        rejected: &[(&str, u64, u64)],
+    ) -> Self {
         let mut r = Self {
             header: SeqStamp::at(stamp_ns),
             service: fixed_name(service),
@@ -102,6 +126,14 @@ impl Report {
                 published: *n,
             };
             r.len += 1;
+        }
+        for (slot, (topic, malformed, implausible)) in r.rejected.iter_mut().zip(rejected) {
+            *slot = TopicRejections {
+                topic: fixed_name(topic),
+                malformed: *malformed,
+                implausible: *implausible,
+            };
+            r.rejected_len += 1;
         }
         r
     }
@@ -116,10 +148,21 @@ impl Report {
             .take(self.len as usize)
             .map(|c| (name_str(&c.topic), c.published))
     }
+    /// (topic, malformed, implausible) per subscribed topic.
+    pub fn rejections(&self) -> impl Iterator<Item = (&str, u64, u64)> {
+        self.rejected
+            .iter()
+            .take(self.rejected_len as usize)
+            .map(|r| (name_str(&r.topic), r.malformed, r.implausible))
+    }
 }
 
 message!(Hello, schema!("Hello.msg"), |_m| Vec::new());
-message!(Report, schema!("Report.msg", "TopicCount"), |_m| Vec::new());
+message!(
+    Report,
+    schema!("Report.msg", "TopicCount", "TopicRejections"),
+    |_m| Vec::new()
+);
 
 #[cfg(test)]
 mod tests {
@@ -137,10 +180,15 @@ mod tests {
             "plant",
             7,
             &[("/plant/measurement", 701), ("/plant/clock", 71)],
+            &[("/controller/command", 2, 5)],
         );
         assert_eq!(
             r.entries().collect::<Vec<_>>(),
             vec![("/plant/measurement", 701), ("/plant/clock", 71)]
+        );
+        assert_eq!(
+            r.rejections().collect::<Vec<_>>(),
+            vec![("/controller/command", 2, 5)]
         );
         let back: Report = crate::decode(&crate::encode(&r)).unwrap();
         assert_eq!(back, r);

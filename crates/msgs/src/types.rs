@@ -103,6 +103,8 @@ pub struct FlatState {
     pub yaw_rad: f64,
     /// Sequence number of the measurement this estimate incorporates.
     pub meas_seq: u64,
+    /// Real time: wall clock (Unix ns) when the estimator published it (0 in lock-step).
+    pub published_wall_ns: u64,
 }
 message!(FlatState, schema!("FlatState.msg"), |m| {
     [&m.pos_m[..], &m.vel_mps, &m.acc_mps2, &[m.yaw_rad]].concat()
@@ -232,6 +234,10 @@ pub struct Command {
     pub psid_cmd_radps: f64,
     /// MODE_NOMINAL, MODE_SHIFTED_PLAN or MODE_HOVER.
     pub mode: u8,
+    /// Real time: `published_wall_ns` of the flat state it was computed from (0 in lock-step).
+    pub flat_published_wall_ns: u64,
+    /// Real time: wall clock (Unix ns) when the controller published it (0 in lock-step).
+    pub published_wall_ns: u64,
 }
 message!(Command, schema!("Command.msg"), |m| {
     vec![
@@ -307,8 +313,6 @@ pub struct Timing {
     pub tick: u64,
     /// Controller compute time.
     pub solve_time_ns: u64,
-    /// Measurement publish to command, wall clock (0 when not measured).
-    pub latency_ns: u64,
 }
 message!(Timing, schema!("Timing.msg"), |_m| Vec::new());
 
@@ -342,8 +346,17 @@ pub struct RealtimeDiag {
     pub header: SeqStamp,
     /// Control tick.
     pub tick: u64,
-    /// Measurement published to command received, wall clock (0: no command this tick).
-    pub latency_ns: u64,
+    /// Wall clock (Unix ns) when the tick's measurement and clock were published.
+    pub measurement_wall_ns: u64,
+    /// From the measurement to the estimator publishing the flat state the command used, ns
+    /// (this and the next three: 0 when no command of this tick was applied within it).
+    pub flat_published_ns: i64,
+    /// From the measurement to the controller publishing the command, ns.
+    pub command_published_ns: i64,
+    /// From the measurement to the plant receiving the command, ns.
+    pub command_received_ns: i64,
+    /// From the measurement to the plant applying the command, ns: the end-to-end latency.
+    pub command_applied_ns: i64,
     /// Lateness of the tick's measurement against its schedule.
     pub jitter_ns: i64,
     /// Ticks since the newest applied command.

@@ -69,6 +69,7 @@ fn estimator_and_reference_messages_round_trip() {
         acc_mps2: [0.3, 0.4, 0.0],
         yaw_rad: -0.7,
         meas_seq: 42,
+        published_wall_ns: 1_765_000_000_000_000_000,
     });
     round_trip(sample_window());
 }
@@ -83,6 +84,8 @@ fn controller_and_clock_messages_round_trip() {
         theta_cmd_rad: 0.2,
         psid_cmd_radps: 0.0,
         mode: MODE_SHIFTED_PLAN,
+        flat_published_wall_ns: 1,
+        published_wall_ns: 2,
     });
     round_trip(ControllerDiag {
         header: header(5, 50_000_000),
@@ -98,7 +101,6 @@ fn controller_and_clock_messages_round_trip() {
         header: header(6, 60_000_000),
         tick: 6,
         solve_time_ns: 123_456,
-        latency_ns: 789,
     });
     round_trip(Clock {
         header: header(7, 70_000_000),
@@ -145,6 +147,8 @@ fn command_golden() -> (Command, Vec<u8>) {
         theta_cmd_rad: 1.0,
         psid_cmd_radps: -2.0,
         mode: MODE_HOVER,
+        flat_published_wall_ns: 0x0102_0304_0506_0708,
+        published_wall_ns: 3,
     };
     #[rustfmt::skip]
     let bytes = vec![
@@ -157,6 +161,9 @@ fn command_golden() -> (Command, Vec<u8>) {
         0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0x3f, // theta = 1.0 (0x3ff0...)   @40
         0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xc0, // psid = -2.0 (0xc000...)   @48
         0x02,                                           // mode = MODE_HOVER         @56
+        0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,       // padding to 8              @57
+        0x08, 0x07, 0x06, 0x05, 0x04, 0x03, 0x02, 0x01, // flat_published_wall_ns    @64
+        0x03, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, // published_wall_ns = 3     @72
     ];
     (msg, bytes)
 }

@@ -1,13 +1,15 @@
-//! What every flatflow service shares: its endpoints made through the registry and counted for
-//! the end-of-run report ([`Endpoints`]), conversions between bus messages and the maths
-//! types, the lock-step timeout and the common error type.
+//! What every flatflow service shares: its endpoints made through the registry, counted for
+//! the end-of-run report and checked for plausibility on receipt ([`Endpoints`]), the run's
+//! facts those checks use, conversions between bus messages and the maths types, the
+//! lock-step timeout and the common error type.
 #![deny(missing_docs)]
 
 mod endpoints;
 
-pub use endpoints::{Counted, Endpoints};
+pub use endpoints::{Checked, Counted, Endpoints};
 
 use flatflow_bus::BusError;
+use flatflow_core::config::RunConfig;
 use flatflow_core::flatness::{FlatState, Input};
 use flatflow_core::trajectory::RefSample;
 use flatflow_msgs as msg;
@@ -25,6 +27,9 @@ pub struct ServiceOptions {
     pub timeout: Duration,
     /// Real-time mode instead of lock-step (`None`: lock-step).
     pub realtime: Option<Realtime>,
+    /// What the run is, for the plausibility checks of every received message (`None`:
+    /// ranges and sequence numbers only; the registry's builder always sets it).
+    pub run: Option<msg::RunFacts>,
 }
 
 impl Default for ServiceOptions {
@@ -32,7 +37,30 @@ impl Default for ServiceOptions {
         Self {
             timeout: Duration::from_secs(10),
             realtime: None,
+            run: None,
         }
+    }
+}
+
+/// Measurements per control tick (the plant publishes the clock with every n-th one).
+pub fn measurements_per_tick(cfg: &RunConfig) -> u64 {
+    (cfg.vehicle.measurement_hz / cfg.controller.rate_hz).round() as u64
+}
+
+/// Simulated time between measurements, ns.
+pub fn measurement_ns(cfg: &RunConfig) -> u64 {
+    (1e9 / cfg.vehicle.measurement_hz).round() as u64
+}
+
+/// The facts of a flight under `cfg` along a trajectory of `trajectory_s` seconds with
+/// reference windows of `window_len` points: what every receiver checks messages against.
+pub fn run_facts(cfg: &RunConfig, trajectory_s: f64, window_len: usize) -> msg::RunFacts {
+    msg::RunFacts {
+        tick_ns: measurement_ns(cfg) * measurements_per_tick(cfg),
+        measurement_ns: measurement_ns(cfg),
+        ticks: cfg.run_ticks(trajectory_s),
+        window_len: window_len as u32,
+        window_dt_s: 1.0 / cfg.controller.rate_hz,
     }
 }
 
@@ -82,6 +110,14 @@ pub enum ServiceError {
     },
 }
 
+/// The wall clock, Unix ns: what the real-time hops of `/plant/realtime` are measured with
+/// (one clock for every process of a host; across hosts as good as their synchronization).
+pub fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 /// Simulated time of tick `k` at `rate_hz`, ns.
 pub fn tick_ns(k: u64, rate_hz: f64) -> u64 {
     (k as f64 * 1e9 / rate_hz).round() as u64
@@ -102,7 +138,7 @@ pub fn flat_from_msg(m: &msg::FlatState) -> FlatState {
     }
 }
 
-/// Maths flat state -> message (seq is filled in on publish).
+/// Maths flat state -> message (seq is filled in on publish; no wall-clock time).
 pub fn flat_to_msg(z: &FlatState, stamp_ns: u64, meas_seq: u64) -> msg::FlatState {
     msg::FlatState {
         header: msg::SeqStamp::at(stamp_ns),
@@ -111,6 +147,7 @@ pub fn flat_to_msg(z: &FlatState, stamp_ns: u64, meas_seq: u64) -> msg::FlatStat
         acc_mps2: [z.xdd, z.ydd, 0.0],
         yaw_rad: z.psi,
         meas_seq,
+        published_wall_ns: 0,
     }
 }
 
@@ -153,7 +190,7 @@ pub fn input_from_msg(c: &msg::Command) -> Input {
     }
 }
 
-/// Input -> command message for `tick`.
+/// Input -> command message for `tick` (no wall-clock times).
 pub fn input_to_msg(u: &Input, tick: u64, stamp_ns: u64, mode: u8) -> msg::Command {
     msg::Command {
         header: msg::SeqStamp::at(stamp_ns),
@@ -163,6 +200,8 @@ pub fn input_to_msg(u: &Input, tick: u64, stamp_ns: u64, mode: u8) -> msg::Comma
         theta_cmd_rad: u.theta_cmd,
         psid_cmd_radps: u.psid_cmd,
         mode,
+        flat_published_wall_ns: 0,
+        published_wall_ns: 0,
     }
 }
 

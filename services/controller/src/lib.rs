@@ -11,7 +11,8 @@ use flatflow_core::pd::Pd;
 use flatflow_core::trajectory::RefSample;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind};
 use flatflow_service::{
-    flat_from_msg, input_to_msg, window_samples, Counted, Endpoints, ServiceError, ServiceOptions,
+    flat_from_msg, input_to_msg, wall_ns, window_samples, Checked, Counted, Endpoints,
+    ServiceError, ServiceOptions,
 };
 use std::time::{Duration, Instant};
 
@@ -138,9 +139,9 @@ fn fmpc_output(s: &FmpcStep) -> TickOutput {
 pub struct ControllerService<B: Bus> {
     law: Law,
     rate_hz: f64,
-    clock_sub: B::Sub<msg::Clock>,
-    flat_sub: B::Sub<msg::FlatState>,
-    ref_sub: B::Sub<msg::ReferenceWindow>,
+    clock_sub: Checked<B::Sub<msg::Clock>>,
+    flat_sub: Checked<B::Sub<msg::FlatState>>,
+    ref_sub: Checked<B::Sub<msg::ReferenceWindow>>,
     cmd_pub: Counted<B::Pub<msg::Command>>,
     diag_pub: Counted<B::Pub<msg::ControllerDiag>>,
     timing_pub: Counted<B::Pub<msg::Timing>>,
@@ -157,7 +158,7 @@ impl<B: Bus> ControllerService<B> {
             service: "controller",
             what: e.to_string(),
         })?;
-        let mut e = Endpoints::new(bus, ServiceKind::Controller)?;
+        let mut e = Endpoints::new(bus, ServiceKind::Controller, opts.run)?;
         Ok(Self {
             law,
             rate_hz: cfg.controller.rate_hz,
@@ -238,8 +239,12 @@ impl<B: Bus> ControllerService<B> {
             tracing::warn!(tick, ?failure, "FMPC fell back");
         }
         debug_assert_eq!(flatflow_service::tick_ns(tick, self.rate_hz), stamp);
-        self.cmd_pub
-            .publish(input_to_msg(&out.input, tick, stamp, out.mode))?;
+        let mut command = input_to_msg(&out.input, tick, stamp, out.mode);
+        if self.opts.realtime.is_some() {
+            command.flat_published_wall_ns = flat.published_wall_ns;
+            command.published_wall_ns = wall_ns();
+        }
+        self.cmd_pub.publish(command)?;
         let diag = msg::ControllerDiag {
             header: SeqStamp::at(stamp),
             tick,
@@ -250,7 +255,6 @@ impl<B: Bus> ControllerService<B> {
             header: SeqStamp::at(stamp),
             tick,
             solve_time_ns,
-            latency_ns: 0,
         };
         self.timing_pub.publish(timing)?;
         Ok(())

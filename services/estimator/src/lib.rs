@@ -6,7 +6,9 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::dynamics::Measured;
 use flatflow_core::estimator::{Estimator, EstimatorTuning};
 use flatflow_msgs::{self as msg, topics, Message, ServiceKind};
-use flatflow_service::{flat_to_msg, Counted, Endpoints, ServiceError, ServiceOptions, END_POLL};
+use flatflow_service::{
+    flat_to_msg, wall_ns, Checked, Counted, Endpoints, ServiceError, ServiceOptions, END_POLL,
+};
 use std::time::Duration;
 
 /// What the estimator did.
@@ -23,8 +25,8 @@ pub struct EstimatorStats {
 /// The estimator service, endpoints created.
 pub struct EstimatorService<B: Bus> {
     est: Estimator,
-    meas_sub: B::Sub<msg::Measurement>,
-    clock_sub: B::Sub<msg::Clock>,
+    meas_sub: Checked<B::Sub<msg::Measurement>>,
+    clock_sub: Checked<B::Sub<msg::Clock>>,
     flat_pub: Counted<B::Pub<msg::FlatState>>,
     endpoints: Endpoints<B>,
     opts: ServiceOptions,
@@ -35,7 +37,7 @@ pub struct EstimatorService<B: Bus> {
 impl<B: Bus> EstimatorService<B> {
     /// Creates the endpoints; the filter assumes the vehicle file's noise levels.
     pub fn new(bus: &B, cfg: &RunConfig, opts: ServiceOptions) -> Result<Self, ServiceError> {
-        let mut e = Endpoints::new(bus, ServiceKind::Estimator)?;
+        let mut e = Endpoints::new(bus, ServiceKind::Estimator, opts.run)?;
         Ok(Self {
             est: Estimator::new(EstimatorTuning::for_noise(cfg.vehicle.noise)),
             meas_sub: e.subscriber(topics::MEASUREMENT)?,
@@ -110,8 +112,11 @@ impl<B: Bus> EstimatorService<B> {
             att: m.att_rad,
         };
         self.est.update(&meas, dt);
-        self.flat_pub
-            .publish(flat_to_msg(&self.est.flat(), stamp, m.header.seq))?;
+        let mut flat = flat_to_msg(&self.est.flat(), stamp, m.header.seq);
+        if self.opts.realtime.is_some() {
+            flat.published_wall_ns = wall_ns();
+        }
+        self.flat_pub.publish(flat)?;
         self.stats.processed += 1;
         Ok(())
     }

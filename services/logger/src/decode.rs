@@ -1,7 +1,9 @@
 //! Decoding a recorded message just enough: its stamp, and the content the derived
 //! channels need.
 
-use flatflow_msgs::{decode, topics, Message, MsgError, ReferenceWindow, Topic, TrueState};
+use flatflow_msgs::{
+    decode, topics, Checker, Implausible, Message, MsgError, ReferenceWindow, Topic, TrueState,
+};
 
 /// A validated message of a pipeline topic.
 #[derive(Debug)]
@@ -30,29 +32,50 @@ impl Decoded {
     }
 }
 
-/// Decodes (and validates) bytes of `topic` with the topic's type; `None` for a topic this
-/// recorder has no type for.
-pub(crate) fn decode_for(topic: &str, bytes: &[u8]) -> Option<Result<Decoded, MsgError>> {
+/// Why a message is not recorded.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum Refused {
+    /// The bytes did not decode as the topic's type.
+    #[error(transparent)]
+    Malformed(#[from] MsgError),
+    /// Decoded, but not plausible.
+    #[error("implausible: {0}")]
+    Implausible(#[from] Implausible),
+}
+
+/// Decodes bytes of `topic` with the topic's type and checks them with `checker`; `None`
+/// for a topic this recorder has no type for.
+pub(crate) fn decode_for(
+    topic: &str,
+    bytes: &[u8],
+    checker: &mut Checker,
+) -> Option<Result<Decoded, Refused>> {
     use topics::*;
     Some(match topic {
-        t if t == TRUE_STATE.name => decode::<TrueState>(bytes).map(Decoded::TrueState),
+        t if t == TRUE_STATE.name => checked(bytes, checker).map(Decoded::TrueState),
         t if t == REFERENCE_RAW.name => {
-            decode::<ReferenceWindow>(bytes).map(|w| Decoded::RawReference(Box::new(w)))
+            checked(bytes, checker).map(|w| Decoded::RawReference(Box::new(w)))
         }
         t if t == REFERENCE_SHAPED.name => {
-            decode::<ReferenceWindow>(bytes).map(|w| Decoded::ShapedReference(Box::new(w)))
+            checked(bytes, checker).map(|w| Decoded::ShapedReference(Box::new(w)))
         }
-        other => return topics::visit(other, Plain(bytes)),
+        other => return topics::visit(other, Plain(bytes, checker)),
     })
 }
 
-/// Any other topic: validated with its type, only the stamp kept.
-struct Plain<'a>(&'a [u8]);
+fn checked<M: Message>(bytes: &[u8], checker: &mut Checker) -> Result<M, Refused> {
+    let m = decode::<M>(bytes)?;
+    checker.check(&m)?;
+    Ok(m)
+}
 
-impl topics::Visit for Plain<'_> {
-    type Out = Result<Decoded, MsgError>;
+/// Any other topic: validated with its type, only the stamp kept.
+struct Plain<'a, 'c>(&'a [u8], &'c mut Checker);
+
+impl topics::Visit for Plain<'_, '_> {
+    type Out = Result<Decoded, Refused>;
     fn visit<M: Message>(self, _: Topic<M>) -> Self::Out {
-        decode::<M>(self.0).map(|m| Decoded::Plain {
+        checked::<M>(self.0, self.1).map(|m| Decoded::Plain {
             stamp_ns: m.header().stamp_ns,
         })
     }
@@ -63,19 +86,23 @@ mod tests {
     use super::*;
     use flatflow_msgs::{encode, Clock, SeqStamp};
 
+    fn any() -> Checker {
+        Checker::new("/any", None)
+    }
+
     #[test]
     fn every_pipeline_topic_has_a_decoder() {
         for info in topics::ALL {
             assert!(
                 matches!(
-                    decode_for(info.name, &[]),
-                    Some(Err(MsgError::BadEncapsulation { .. }))
+                    decode_for(info.name, &[], &mut any()),
+                    Some(Err(Refused::Malformed(MsgError::BadEncapsulation { .. })))
                 ),
                 "{}",
                 info.name
             );
         }
-        assert!(decode_for("/not/a/topic", &[]).is_none());
+        assert!(decode_for("/not/a/topic", &[], &mut any()).is_none());
     }
 
     #[test]
@@ -87,9 +114,15 @@ mod tests {
             },
             ..Default::default()
         };
-        let decoded = decode_for(topics::CLOCK.name, &encode(&clock)).expect("known");
+        let decoded = decode_for(topics::CLOCK.name, &encode(&clock), &mut any()).expect("known");
         assert_eq!(decoded.expect("valid").stamp_ns(), 123);
-        let wrong_type = decode_for(topics::COMMAND.name, &encode(&clock)).expect("known");
-        assert!(matches!(wrong_type, Err(MsgError::Malformed { .. })));
+        let wrong_type = decode_for(topics::COMMAND.name, &encode(&clock), &mut any());
+        assert!(matches!(
+            wrong_type,
+            Some(Err(Refused::Malformed(MsgError::Malformed { .. })))
+        ));
+        let phase_9 = Clock { phase: 9, ..clock };
+        let refused = decode_for(topics::CLOCK.name, &encode(&phase_9), &mut any());
+        assert!(matches!(refused, Some(Err(Refused::Implausible(_)))));
     }
 }

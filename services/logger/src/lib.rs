@@ -11,5 +11,8 @@ mod paths;
 mod recorder;
 mod service;
 
-pub use recorder::{Recorder, RecorderError, RecorderOptions, RecorderStats, TopicCounts};
+pub use recorder::{
+    refusals_metadata, Recorder, RecorderError, RecorderOptions, RecorderStats, TopicCounts,
+    REJECTED_KEY,
+};
 pub use service::{LoggerError, LoggerOutcome, LoggerService, Shortfall};

@@ -1,10 +1,10 @@
 //! [`Recorder`]: pipeline messages in, a bag with the Foxglove channels out.
 
-use crate::decode::{decode_for, Decoded};
+use crate::decode::{decode_for, Decoded, Refused};
 use crate::paths::PathBuilder;
 use flatflow_bag::{BagError, BagWriter, BagWriterOptions};
-use flatflow_msgs::topics;
 use flatflow_msgs::viz::{self, RosMessage};
+use flatflow_msgs::{topics, Checker, RunFacts};
 use std::collections::BTreeMap;
 use std::fmt::Display;
 use std::path::Path;
@@ -68,6 +68,8 @@ pub struct TopicCounts {
     pub recorded: u64,
     /// Refused: unknown topic, or bytes that do not decode as the topic's type.
     pub rejected: u64,
+    /// Refused: decoded, but implausible ([`flatflow_msgs::plausible`]).
+    pub implausible: u64,
 }
 
 /// What a [`Recorder`] did, per topic (derived channels included).
@@ -83,20 +85,43 @@ impl RecorderStats {
         self.topics.get(topic).map_or(0, |c| c.recorded)
     }
 
-    /// Messages rejected on `topic`.
+    /// Messages rejected on `topic` (malformed or implausible).
     pub fn rejected(&self, topic: &str) -> u64 {
-        self.topics.get(topic).map_or(0, |c| c.rejected)
+        self.topics
+            .get(topic)
+            .map_or(0, |c| c.rejected + c.implausible)
     }
 
-    /// Messages rejected on all topics.
+    /// Messages rejected on all topics (malformed or implausible).
     pub fn total_rejected(&self) -> u64 {
-        self.topics.values().map(|c| c.rejected).sum()
+        self.topics
+            .values()
+            .map(|c| c.rejected + c.implausible)
+            .sum()
     }
 
     /// Messages recorded on every topic.
     pub fn recorded_total(&self) -> u64 {
         self.topics.values().map(|c| c.recorded).sum()
     }
+}
+
+/// Metadata key of the logger's refusals: `logger.rejected` (the total), and per topic with
+/// refusals `logger.rejected <topic>` = `<malformed> malformed, <implausible> implausible`.
+pub const REJECTED_KEY: &str = "logger.rejected";
+
+/// What the logger refused, as bag metadata ([`REJECTED_KEY`]).
+pub fn refusals_metadata(stats: &RecorderStats) -> BTreeMap<String, String> {
+    let mut out = BTreeMap::from([(REJECTED_KEY.to_owned(), stats.total_rejected().to_string())]);
+    for (topic, c) in stats
+        .topics
+        .iter()
+        .filter(|(_, c)| c.rejected + c.implausible > 0)
+    {
+        let value = format!("{} malformed, {} implausible", c.rejected, c.implausible);
+        out.insert(format!("{REJECTED_KEY} {topic}"), value);
+    }
+    out
 }
 
 /// Records pipeline messages to a bag and derives the Foxglove channels from them:
@@ -108,9 +133,12 @@ impl RecorderStats {
 ///   [`RecorderOptions`], and once more by [`Recorder::finish`] if they grew since.
 ///
 /// Every message is logged at its header's stamp (simulated time); derived messages at the
-/// stamp of the message they come from.
+/// stamp of the message they come from. Only messages its per-topic [`Checker`]s believe
+/// are recorded ([`Recorder::checking`]); the bag's metadata gets what was refused.
 pub struct Recorder {
     bag: BagWriter,
+    run: Option<RunFacts>,
+    checkers: BTreeMap<&'static str, Checker>,
     stats: RecorderStats,
     flown: PathBuilder,
     desired: PathBuilder,
@@ -133,6 +161,8 @@ impl Recorder {
         };
         Ok(Self {
             bag: BagWriter::create_with(path, metadata, options.bag.clone())?,
+            run: None,
+            checkers: BTreeMap::new(),
             stats: RecorderStats::default(),
             flown: paths(),
             desired: paths(),
@@ -140,23 +170,43 @@ impl Recorder {
         })
     }
 
-    /// Records one message of `topic`. Unknown topics and bytes that do not decode as the
-    /// topic's type are not written but counted as rejected (with a warning the first time
-    /// per topic); only a failing bag is an error.
-    pub fn record(&mut self, topic: &str, bytes: &[u8]) -> Result<(), RecorderError> {
+    /// Checks messages against the facts of the run being recorded (without: ranges and
+    /// sequence numbers only).
+    pub fn checking(mut self, run: RunFacts) -> Self {
+        self.run = Some(run);
+        self
+    }
+
+    /// Records one message of `topic`. Unknown topics, bytes that do not decode as the
+    /// topic's type and implausible messages are not written but counted as rejected (with a
+    /// warning the first time per topic); only a failing bag is an error. True when the
+    /// message was recorded.
+    pub fn record(&mut self, topic: &str, bytes: &[u8]) -> Result<bool, RecorderError> {
         let Some(info) = topics::info(topic) else {
             self.reject(topic, "unknown topic");
-            return Ok(());
+            return Ok(false);
         };
-        let decoded = match decode_for(info.name, bytes) {
+        let run = self.run;
+        let checker = (self.checkers)
+            .entry(info.name)
+            .or_insert_with(|| Checker::new(info.name, run));
+        let decoded = match decode_for(info.name, bytes, checker) {
             Some(Ok(decoded)) => decoded,
+            Some(Err(Refused::Implausible(why))) => {
+                let counts = self.count(topic);
+                counts.implausible += 1;
+                if counts.implausible == 1 {
+                    tracing::warn!(topic, %why, "implausible message not recorded (further ones only counted)");
+                }
+                return Ok(false);
+            }
             Some(Err(err)) => {
                 self.reject(topic, err);
-                return Ok(());
+                return Ok(false);
             }
             None => {
                 self.reject(topic, "no decoder for this topic");
-                return Ok(());
+                return Ok(false);
             }
         };
         self.bag.write(
@@ -167,7 +217,8 @@ impl Recorder {
             bytes,
         )?;
         self.count(info.name).recorded += 1;
-        self.derive(&decoded)
+        self.derive(&decoded)?;
+        Ok(true)
     }
 
     /// Counts so far.
@@ -180,7 +231,8 @@ impl Recorder {
         Ok(self.bag.flush()?)
     }
 
-    /// Publishes the paths that grew since their last publication and finishes the bag.
+    /// Publishes the paths that grew since their last publication, adds what was refused to
+    /// the bag's metadata ([`refusals_metadata`]) and finishes the bag.
     pub fn finish(mut self) -> Result<RecorderStats, RecorderError> {
         let finals = [
             (viz::FLOWN_PATH_TOPIC, self.flown.finish()),
@@ -192,6 +244,7 @@ impl Recorder {
                 self.write_derived(topic, path.header.stamp.as_ns(), &path)?;
             }
         }
+        self.bag.add_metadata(&refusals_metadata(&self.stats))?;
         self.bag.finish()?;
         Ok(self.stats)
     }

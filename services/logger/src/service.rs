@@ -122,12 +122,13 @@ impl<B: Bus> LoggerService<B> {
             };
             match sample {
                 Some(sample) => {
-                    if sample.topic == topics::REPORT.name {
+                    // Only a report the recorder believed counts towards the end of the run.
+                    let recorded = self.recorder.record(sample.topic, &sample.bytes)?;
+                    if recorded && sample.topic == topics::REPORT.name {
                         if let Ok(r) = decode::<Report>(&sample.bytes) {
                             self.reports.insert(r.service().to_string(), r);
                         }
                     }
-                    self.recorder.record(sample.topic, &sample.bytes)?;
                     last_message = Instant::now();
                 }
                 None if stopping => return self.finish(expected),

@@ -29,7 +29,9 @@ fn flight(published: u64, reported: u64) -> Vec<Shortfall> {
         clock.publish(c).unwrap();
     }
     let counts = [(topics::CLOCK.name, reported)];
-    report.publish(Report::new("plant", 0, &counts)).unwrap();
+    report
+        .publish(Report::new("plant", 0, &counts, &[]))
+        .unwrap();
     let outcome = logger.run(&["plant"], &AtomicBool::new(false)).unwrap();
     outcome.shortfalls
 }

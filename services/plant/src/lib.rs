@@ -12,7 +12,10 @@ use flatflow_core::dynamics::{Measured, Truth, Vehicle};
 use flatflow_core::flatness::Input;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind};
-use flatflow_service::{input_from_msg, Counted, Endpoints, ServiceError, ServiceOptions};
+use flatflow_service::{
+    input_from_msg, measurement_ns, measurements_per_tick, Checked, Counted, Endpoints,
+    ServiceError, ServiceOptions,
+};
 
 /// What the plant did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -33,7 +36,7 @@ pub struct Plant<B: Bus> {
     meas_pub: Counted<B::Pub<msg::Measurement>>,
     truth_pub: Counted<B::Pub<msg::TrueState>>,
     clock_pub: Counted<B::Pub<msg::Clock>>,
-    cmd_sub: B::Sub<msg::Command>,
+    cmd_sub: Checked<B::Sub<msg::Command>>,
     rt_pub: Option<Counted<B::Pub<msg::RealtimeDiag>>>,
     endpoints: Endpoints<B>,
     n_ticks: u64,
@@ -67,8 +70,7 @@ impl<B: Bus> Plant<B> {
         opts: ServiceOptions,
     ) -> Result<Self, ServiceError> {
         let v = &cfg.vehicle;
-        let meas_per_tick = (v.measurement_hz / cfg.controller.rate_hz).round() as u64;
-        let mut e = Endpoints::new(bus, ServiceKind::Plant)?;
+        let mut e = Endpoints::new(bus, ServiceKind::Plant, opts.run)?;
         Ok(Self {
             vehicle: Vehicle::new(v, start.0, start.1, cfg.seed),
             meas_pub: e.publisher(topics::MEASUREMENT)?,
@@ -81,9 +83,9 @@ impl<B: Bus> Plant<B> {
                 .transpose()?,
             endpoints: e,
             n_ticks,
-            meas_per_tick,
+            meas_per_tick: measurements_per_tick(cfg),
             steps_per_meas: (v.physics_hz / v.measurement_hz).round() as u64,
-            meas_ns: (1e9 / v.measurement_hz).round() as u64,
+            meas_ns: measurement_ns(cfg),
             opts,
             stats: PlantStats::default(),
         })

@@ -1,17 +1,48 @@
-//! Real-time mode: the plant follows the wall clock, never waits for a command, applies the
-//! newest one as soon as it arrives, and holds hover when its newest command is too old.
+//! Real-time mode: the plant follows the wall clock and never waits for a command. It steps
+//! the vehicle at the physics rate (400 Hz by default) on the wall clock, blocking on its
+//! command subscriber until each step boundary: a command is applied from the first physics
+//! step that starts after it arrived, so the vehicle sees the delay the pipeline really has
+//! (plus at most one physics step). Hover holds when the newest command is too old.
+//! `/plant/realtime` records, per tick, where the time went on the way from the tick's
+//! measurement to its command's application ([`Hops`]).
 
 use super::{Plant, PlantStats};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::flatness::Input;
 use flatflow_msgs::{self as msg, SeqStamp};
-use flatflow_service::{input_from_msg, Realtime, ServiceError};
+use flatflow_service::{input_from_msg, wall_ns, Realtime, ServiceError};
 use std::time::{Duration, Instant};
 
-/// State of the command channel during a real-time run.
+/// Most commands taken at one physics step once its start has passed.
+const MAX_DRAIN: usize = 64;
+
+/// The newest command and when it came.
+#[derive(Debug, Default)]
 struct Commands {
+    /// (tick, input) of the newest command not newer than the current tick.
     newest: Option<(u64, Input)>,
-    received_at: Option<Instant>,
+    /// The newest command is waiting for the next physics step.
+    pending: bool,
+}
+
+/// Wall-clock instants (Unix ns) of one tick's way from measurement to applied command.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Hops {
+    measurement: u64,
+    flat_published: u64,
+    command_published: u64,
+    received: u64,
+    applied: u64,
+}
+
+impl Hops {
+    /// `t` as an offset from the measurement (0 when `t` was not measured).
+    fn offset(&self, t: u64) -> i64 {
+        if t == 0 || self.measurement == 0 {
+            return 0;
+        }
+        (t as i128 - self.measurement as i128) as i64
+    }
 }
 
 impl<B: Bus> Plant<B> {
@@ -19,43 +50,42 @@ impl<B: Bus> Plant<B> {
         let start = Instant::now();
         // The wall-clock anchor of tick 0, for whoever lines up outside events with ticks
         // (the container fault drills read it from the plant's log).
-        let unix_s = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64());
-        tracing::info!("real-time flight starts: tick 0 at unix time {unix_s:.3} s");
+        tracing::info!(
+            "real-time flight starts: tick 0 at unix time {:.3} s",
+            wall_ns() as f64 * 1e-9
+        );
         let wall =
             |stamp_ns: u64| start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / rt.speed);
-        let mut cmds = Commands {
-            newest: None,
-            received_at: None,
-        };
+        let step_ns = self.meas_ns / self.steps_per_meas;
+        let mut cmds = Commands::default();
         let mut index = 0u64;
         let mut gaps = Gaps::default();
         for tick in 0..self.n_ticks {
-            let tick_wall = wall(index * self.meas_ns);
-            let jitter = sleep_until(tick_wall);
-            let published = Instant::now();
+            let mut hops = Hops::default();
+            let mut jitter = Duration::ZERO;
             for j in 0..self.meas_per_tick {
-                if j > 0 {
-                    sleep_until(wall(index * self.meas_ns));
-                }
-                self.publish_sample(index)?;
-                if j == 0 {
-                    let clock = msg::Clock {
-                        header: SeqStamp::at(index * self.meas_ns),
-                        tick,
-                        phase: msg::PHASE_RUNNING,
-                    };
-                    self.clock_pub.publish(clock)?;
-                }
-                self.take_commands(&mut cmds, tick)?;
-                let u = self.applied_command(&cmds, tick, rt);
-                for _ in 0..self.steps_per_meas {
+                let stamp = index * self.meas_ns;
+                for s in 0..self.steps_per_meas {
+                    let late =
+                        self.receive_until(&mut cmds, wall(stamp + s * step_ns), tick, &mut hops)?;
+                    if s == 0 {
+                        self.publish_sample(index)?;
+                        if j == 0 {
+                            jitter = late;
+                            self.clock_pub.publish(msg::Clock {
+                                header: SeqStamp::at(stamp),
+                                tick,
+                                phase: msg::PHASE_RUNNING,
+                            })?;
+                            hops.measurement = wall_ns();
+                        }
+                    }
+                    let u = self.applied_command(&mut cmds, tick, rt, &mut hops);
                     self.vehicle.step(&u);
                 }
                 index += 1;
             }
-            if self.publish_realtime(tick, &cmds, published, jitter, rt)? {
+            if self.publish_realtime(tick, &cmds, &hops, jitter, rt)? {
                 gaps.add(tick);
             }
             self.stats.ticks += 1;
@@ -66,26 +96,62 @@ impl<B: Bus> Plant<B> {
         self.finish(index)
     }
 
-    /// Drains the command queue, keeping the newest command (by tick).
-    fn take_commands(&mut self, cmds: &mut Commands, tick: u64) -> Result<(), ServiceError> {
-        while let Some(c) = self.cmd_sub.try_recv()? {
-            if cmds.newest.is_none_or(|(t, _)| c.tick >= t) && c.tick <= tick {
+    /// Takes commands as they arrive until `deadline` (blocking on the subscriber, no
+    /// polling); returns how late the deadline already was.
+    fn receive_until(
+        &mut self,
+        cmds: &mut Commands,
+        deadline: Instant,
+        tick: u64,
+        hops: &mut Hops,
+    ) -> Result<Duration, ServiceError> {
+        let late = Instant::now().saturating_duration_since(deadline);
+        // Past the deadline only what is already queued, and not without end (a flood).
+        let mut drained = 0;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            drained += usize::from(left.is_zero());
+            if drained > MAX_DRAIN {
+                return Ok(late);
+            }
+            let Some(c) = self.cmd_sub.recv_timeout(left)? else {
+                return Ok(late);
+            };
+            let received = wall_ns();
+            // Only an announced tick, and never older than the newest taken.
+            if c.tick <= tick && cmds.newest.is_none_or(|(t, _)| c.tick >= t) {
                 cmds.newest = Some((c.tick, input_from_msg(&c)));
+                cmds.pending = true;
                 if c.tick == tick {
-                    cmds.received_at = Some(Instant::now());
+                    hops.flat_published = c.flat_published_wall_ns;
+                    hops.command_published = c.published_wall_ns;
+                    hops.received = received;
                 }
             } else {
                 self.stats.stale_commands += 1;
             }
         }
-        Ok(())
     }
 
-    /// The newest command, or hover when it is older than the allowed age.
-    fn applied_command(&self, cmds: &Commands, tick: u64, rt: Realtime) -> Input {
-        match cmds.newest {
-            Some((t, u)) if tick - t <= u64::from(rt.max_command_age_ticks) => u,
-            _ => Input::default(),
+    /// The input of the next physics step: the newest command (marked applied now if it
+    /// just came), or hover when it is older than the allowed age.
+    fn applied_command(
+        &self,
+        cmds: &mut Commands,
+        tick: u64,
+        rt: Realtime,
+        hops: &mut Hops,
+    ) -> Input {
+        let Some((t, u)) = cmds.newest else {
+            return Input::default();
+        };
+        if std::mem::take(&mut cmds.pending) && t == tick && hops.received != 0 {
+            hops.applied = wall_ns();
+        }
+        if tick - t <= u64::from(rt.max_command_age_ticks) {
+            u
+        } else {
+            Input::default()
         }
     }
 
@@ -93,7 +159,7 @@ impl<B: Bus> Plant<B> {
         &mut self,
         tick: u64,
         cmds: &Commands,
-        published: Instant,
+        hops: &Hops,
         jitter: Duration,
         rt: Realtime,
     ) -> Result<bool, ServiceError> {
@@ -102,16 +168,23 @@ impl<B: Bus> Plant<B> {
         if failsafe {
             self.stats.failsafe_ticks += 1;
         }
-        let latency_ns = match (cmds.newest, cmds.received_at) {
-            (Some((t, _)), Some(at)) if t == tick => {
-                at.saturating_duration_since(published).as_nanos() as u64
+        // All hops or none: a command of this tick that was not applied within it is late.
+        let hops = if hops.applied != 0 {
+            *hops
+        } else {
+            Hops {
+                measurement: hops.measurement,
+                ..Hops::default()
             }
-            _ => 0,
         };
         let diag = msg::RealtimeDiag {
             header: SeqStamp::at(tick * self.meas_ns * self.meas_per_tick),
             tick,
-            latency_ns,
+            measurement_wall_ns: hops.measurement,
+            flat_published_ns: hops.offset(hops.flat_published),
+            command_published_ns: hops.offset(hops.command_published),
+            command_received_ns: hops.offset(hops.received),
+            command_applied_ns: hops.offset(hops.applied),
             jitter_ns: jitter.as_nanos() as i64,
             command_age_ticks: age.min(u64::from(u32::MAX)) as u32,
             failsafe: u8::from(failsafe),
@@ -143,18 +216,6 @@ impl std::fmt::Display for Gaps {
         }
         let runs: Vec<String> = self.0.iter().map(|(a, b)| format!("{a}-{b}")).collect();
         write!(f, "{}", runs.join(", "))
-    }
-}
-
-/// Sleeps until `t`; returns how late it already was.
-fn sleep_until(t: Instant) -> Duration {
-    let now = Instant::now();
-    match t.checked_duration_since(now) {
-        Some(wait) => {
-            std::thread::sleep(wait);
-            Duration::ZERO
-        }
-        None => now - t,
     }
 }
 

@@ -8,7 +8,9 @@ use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind, MAX_REF_POINTS};
-use flatflow_service::{ref_to_msg, tick_ns, Counted, Endpoints, ServiceError, ServiceOptions};
+use flatflow_service::{
+    ref_to_msg, tick_ns, Checked, Counted, Endpoints, ServiceError, ServiceOptions,
+};
 
 /// The reference service, endpoints created.
 pub struct ReferenceService<B: Bus> {
@@ -18,7 +20,7 @@ pub struct ReferenceService<B: Bus> {
     ticks: u64,
     /// The next tick without a published window (None before the first clock).
     next: Option<u64>,
-    clock_sub: B::Sub<msg::Clock>,
+    clock_sub: Checked<B::Sub<msg::Clock>>,
     ref_pub: Counted<B::Pub<msg::ReferenceWindow>>,
     endpoints: Endpoints<B>,
     opts: ServiceOptions,
@@ -42,7 +44,7 @@ impl<B: Bus> ReferenceService<B> {
                 what: format!("window length {len} not in 1..={MAX_REF_POINTS}"),
             });
         }
-        let mut e = Endpoints::new(bus, ServiceKind::Reference)?;
+        let mut e = Endpoints::new(bus, ServiceKind::Reference, opts.run)?;
         Ok(Self {
             traj,
             dt,

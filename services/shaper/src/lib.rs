@@ -10,7 +10,7 @@ pub use learned::{average_overlapping, LearnedShaper, Predictor, MAX_OFFSET_M};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::ShaperKind;
 use flatflow_msgs::{self as msg, topics, ServiceKind};
-use flatflow_service::{Counted, Endpoints, ServiceError, ServiceOptions, END_POLL};
+use flatflow_service::{Checked, Counted, Endpoints, ServiceError, ServiceOptions, END_POLL};
 use std::path::{Path, PathBuf};
 
 /// A reference shaper: turns the raw window into the one the controller follows.
@@ -103,8 +103,8 @@ impl Shaper for PassThrough {
 /// The shaper service, endpoints created.
 pub struct ShaperService<B: Bus, S: Shaper> {
     shaper: S,
-    raw_sub: B::Sub<msg::ReferenceWindow>,
-    clock_sub: B::Sub<msg::Clock>,
+    raw_sub: Checked<B::Sub<msg::ReferenceWindow>>,
+    clock_sub: Checked<B::Sub<msg::Clock>>,
     out_pub: Counted<B::Pub<msg::ReferenceWindow>>,
     endpoints: Endpoints<B>,
     opts: ServiceOptions,
@@ -113,7 +113,7 @@ pub struct ShaperService<B: Bus, S: Shaper> {
 impl<B: Bus, S: Shaper> ShaperService<B, S> {
     /// Creates the endpoints.
     pub fn new(bus: &B, shaper: S, opts: ServiceOptions) -> Result<Self, ServiceError> {
-        let mut e = Endpoints::new(bus, ServiceKind::Shaper)?;
+        let mut e = Endpoints::new(bus, ServiceKind::Shaper, opts.run)?;
         Ok(Self {
             shaper,
             raw_sub: e.subscriber(topics::REFERENCE_RAW)?,

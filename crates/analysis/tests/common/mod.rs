@@ -121,7 +121,6 @@ pub fn timings(solve_ms: &[u64]) -> Vec<Timing> {
             header: SeqStamp::at(tick as u64 * 100_000_000),
             tick: tick as u64,
             solve_time_ns: ms * 1_000_000,
-            latency_ns: 0,
         })
         .collect()
 }
