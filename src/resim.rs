@@ -10,7 +10,7 @@ use flatflow_bag::{Bag, RawMessage};
 use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::{Bus, RawSubscriber};
 use flatflow_core::config::RunConfig;
-use flatflow_msgs::ServiceKind;
+use flatflow_msgs::{RunFacts, ServiceKind};
 use flatflow_service::ServiceOptions;
 use serde::Serialize;
 use std::path::Path;
@@ -80,13 +80,15 @@ pub fn resim(
         .get("run_config")
         .ok_or_else(|| anyhow!("{} has no run_config metadata", bag_path.display()))?;
     let mut cfg = RunConfig::from_toml(text, "bag metadata")?;
+    // The recorded inputs are checked against the run they were recorded in, not the changed one.
+    let recorded = crate::services::facts(&cfg, &crate::services::trajectory(&cfg)?);
     change(&mut cfg);
     cfg.validate()?;
     let (inputs, outputs) = ports(kind)?;
     let bus = InProcBus::new();
     let mut out = bus.raw_subscriber(&outputs)?;
     let mut pubs = TopicPublishers::new(&bus)?;
-    let service = start(&bus, kind, &cfg)?;
+    let service = start(&bus, kind, &cfg, recorded)?;
     let handle = std::thread::spawn(service);
     let mut recorded_inputs: Vec<&RawMessage> = bag
         .messages
@@ -111,10 +113,11 @@ pub fn resim(
     })
 }
 
-fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig) -> Result<Job> {
+fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig, run: RunFacts) -> Result<Job> {
     // Inputs are all queued at once: a generous timeout only matters if the bag is cut.
     let opts = ServiceOptions {
         timeout: Duration::from_secs(2),
+        run: Some(run),
         ..Default::default()
     };
     services::build(bus, kind, cfg, opts)

@@ -32,7 +32,8 @@ pub enum Ran {
 pub type Job = Box<dyn FnOnce() -> Result<Ran, ServiceError> + Send>;
 
 /// Builds the publishing service `kind` on `bus` as `cfg` describes it (the logger records
-/// a bag: [`logger`]); what it receives is checked against the run's facts ([`facts`]).
+/// a bag: [`logger`]); what it receives is checked against `opts.run`, by default the facts
+/// of `cfg`'s run ([`facts`]).
 pub fn build<B: Bus>(
     bus: &B,
     kind: ServiceKind,
@@ -41,7 +42,7 @@ pub fn build<B: Bus>(
 ) -> Result<Job> {
     let traj = trajectory(cfg)?;
     let opts = ServiceOptions {
-        run: Some(facts(cfg, &traj)),
+        run: opts.run.or_else(|| Some(facts(cfg, &traj))),
         ..opts
     };
     Ok(match kind {
@@ -71,7 +72,8 @@ pub fn build<B: Bus>(
     })
 }
 
-fn trajectory(cfg: &RunConfig) -> Result<Trajectory> {
+/// The trajectory of `cfg`.
+pub fn trajectory(cfg: &RunConfig) -> Result<Trajectory> {
     Trajectory::generate(&cfg.trajectory, &cfg.trajectory_options).context("trajectory")
 }
 

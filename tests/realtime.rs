@@ -1,6 +1,7 @@
 //! Real-time mode across processes, over zenoh and over iceoryx2: the controller process is
 //! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
-//! the gap, and hand control back to a restarted controller.
+//! the gap, and hand control back to a restarted controller. A stand-in controller that answers
+//! after a known delay shows when a command is applied.
 
 mod common;
 
@@ -90,5 +91,126 @@ fn killed_controller_then_restarted(transport: &'static str) {
         at_gap.cmd_applied.iter().all(|c| *c == 0.0),
         "{:?}",
         at_gap.cmd_applied
+    );
+}
+
+/// A stand-in controller in this process: greets like a service, answers every clock with a
+/// hover command for its tick `delay` after the clock arrived, reports at the END clock.
+fn delayed_controller(p: &Processes, delay: Duration) -> std::thread::JoinHandle<u64> {
+    use flatflow_bus::{Bus, Publisher, Subscriber};
+    use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
+    use flatflow_msgs::{Command, Hello, Report, SeqStamp, PHASE_END};
+    let bus = ZenohBus::open(&ZenohOptions {
+        connect: vec![p.endpoint.clone()],
+        namespace: p.ns.clone(),
+        drop_when_congested: true,
+        ..Default::default()
+    })
+    .expect("the stand-in controller connects");
+    std::thread::spawn(move || {
+        let mut hello = bus.publisher(topics::HELLO).unwrap();
+        let mut clocks = bus.subscriber(topics::CLOCK).unwrap();
+        let mut commands = bus.publisher(topics::COMMAND).unwrap();
+        let mut report = bus.publisher(topics::REPORT).unwrap();
+        loop {
+            // Greets (having "heard" everyone) until the flight's first clock.
+            let greeting = Hello {
+                heard: u8::MAX,
+                ..Hello::from("controller")
+            };
+            hello.publish(greeting).unwrap();
+            let Some(c) = clocks.recv_timeout(Duration::from_millis(5)).unwrap() else {
+                continue;
+            };
+            let mut c = c;
+            loop {
+                if c.phase == PHASE_END {
+                    let n = commands.published();
+                    let r = Report::new(
+                        "controller",
+                        c.header.stamp_ns,
+                        &[(topics::COMMAND.name, n)],
+                        &[],
+                    );
+                    report.publish(r).unwrap();
+                    return n;
+                }
+                let heard = flatflow_service::wall_ns();
+                std::thread::sleep(delay);
+                commands
+                    .publish(Command {
+                        header: SeqStamp::at(c.header.stamp_ns),
+                        tick: c.tick,
+                        flat_published_wall_ns: heard,
+                        published_wall_ns: flatflow_service::wall_ns(),
+                        ..Default::default()
+                    })
+                    .unwrap();
+                c = clocks
+                    .recv_timeout(Duration::from_secs(10))
+                    .unwrap()
+                    .expect("next clock");
+            }
+        }
+    })
+}
+
+#[test]
+fn a_command_is_applied_from_the_physics_step_after_it_arrives() {
+    let dir = tmp();
+    let cfg = short_config(ControllerKind::Pd, false, 1);
+    let config = dir.path().join("run.toml");
+    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let bag = dir.path().join("delay.mcap");
+    let p = Processes::new("zenoh", config, "delay", true);
+    let delay = Duration::from_millis(4);
+    let mut logger_args = p.endpoint_args("--listen");
+    logger_args.extend(["--bag", bag.to_str().unwrap()]);
+    let mut children = vec![p.start("logger", &logger_args)];
+    let controller = delayed_controller(&p, delay);
+    for name in ["estimator", "reference", "shaper", "plant"] {
+        children.push(p.start(name, &p.connect()));
+    }
+    wait_all_ok(children);
+    assert!(controller.join().unwrap() > 0);
+
+    let step_ns = (1e9 / cfg.vehicle.physics_hz) as i64;
+    let diags = Bag::open(&bag).unwrap().decode(&topics::REALTIME).unwrap();
+    let measured: Vec<_> = diags.iter().filter(|d| d.command_applied_ns != 0).collect();
+    assert!(
+        measured.len() * 10 >= diags.len() * 9,
+        "most ticks' commands applied within them"
+    );
+    for d in &measured {
+        // The stand-in stamps "flat published" when it heard the clock, then waits `delay`.
+        let (heard, sent, got, applied) = (
+            d.flat_published_ns,
+            d.command_published_ns,
+            d.command_received_ns,
+            d.command_applied_ns,
+        );
+        assert!(
+            0 < heard && heard < sent && sent <= got && got <= applied,
+            "{d:?}"
+        );
+        assert!(sent - heard >= delay.as_nanos() as i64, "{d:?}");
+    }
+    // On the median tick: received one transport hop after the delay, applied at the next
+    // physics step (within one step of its arrival).
+    let median = |f: fn(&&flatflow_msgs::RealtimeDiag) -> i64| {
+        let mut v: Vec<i64> = measured.iter().map(f).collect();
+        v.sort();
+        v[v.len() / 2]
+    };
+    let received = median(|d| d.command_received_ns - d.flat_published_ns);
+    let waited = median(|d| d.command_applied_ns - d.command_received_ns);
+    let delay_ns = delay.as_nanos() as i64;
+    assert!(
+        (delay_ns..delay_ns + step_ns).contains(&received),
+        "median from clock to command received {received} ns, the delay is {delay_ns} ns"
+    );
+    assert!(
+        (0..=step_ns).contains(&waited),
+        "median from received to applied {waited} ns, one physics step is {step_ns} ns"
     );
 }

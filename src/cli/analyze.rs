@@ -48,6 +48,9 @@ pub fn main(a: AnalyzeArgs) -> Result<()> {
                 m.label, m.trajectory, m.seed, m.rms_7hz, m.rms_all, m.max_error
             );
         }
+        for r in runs.iter().filter(|r| r.metrics.realtime.is_some()) {
+            print_realtime(&r.metrics);
+        }
     }
     if let Some(dir) = a.out {
         let report = write_report(&runs, &dir, "flatflow analysis", "")?;
@@ -55,4 +58,23 @@ pub fn main(a: AnalyzeArgs) -> Result<()> {
         eprintln!("report: {}", report.display());
     }
     Ok(())
+}
+
+/// The per-hop timing of a real-time run, p50 / p99 / max.
+fn print_realtime(m: &flatflow_analysis::RunMetrics) {
+    let Some(t) = &m.realtime else { return };
+    println!(
+        "\nreal time, {} on {} (seed {}): {} ticks, {} with their own command applied within the tick, {} on the failsafe; jitter p99 {:.3} ms",
+        m.label, m.trajectory, m.seed, t.ticks, t.measured_ticks, t.failsafe_ticks, t.jitter_p99_ms
+    );
+    println!(
+        "{:<12} {:>10} {:>10} {:>10}",
+        "hop (ms)", "p50", "p99", "max"
+    );
+    for (hop, h) in &t.hops {
+        println!(
+            "{hop:<12} {:>10.3} {:>10.3} {:>10.3}",
+            h.p50_ms, h.p99_ms, h.max_ms
+        );
+    }
 }

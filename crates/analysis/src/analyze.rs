@@ -1,12 +1,13 @@
 //! One bag in, one [`RunAnalysis`] out: the tracking error of eq. 32 and the series to plot.
 
 use crate::diag::{controller_summary, solve_time, SolveTime};
+use crate::realtime::{hop_durations, realtime_summary, RealtimeSummary};
 use crate::track::{errors_at, errors_of_samples, sample_times, ErrorStats, Track};
 use crate::AnalysisError;
 use flatflow_bag::{Bag, BagError};
 use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
-use flatflow_msgs::{topics, Message, ReferenceWindow, Topic};
+use flatflow_msgs::{topics, Message, RealtimeDiag, ReferenceWindow, Topic};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -87,6 +88,8 @@ pub struct RunMetrics {
     pub shaper_fallbacks: usize,
     /// Controller solve time, when timing was recorded.
     pub solve_time: Option<SolveTime>,
+    /// Real-time runs: failsafe and the time per hop from measurement to applied command.
+    pub realtime: Option<RealtimeSummary>,
 }
 
 impl RunMetrics {
@@ -111,6 +114,8 @@ pub struct RunAnalysis {
     pub shaped_xy: Vec<[f64; 2]>,
     /// Error over time (t s, error m) at the sampled instants.
     pub error_series: Vec<[f64; 2]>,
+    /// Real-time runs: per measured tick, the hop durations of [`crate::HOPS`], ms.
+    pub hop_ms: Vec<[f64; 6]>,
 }
 
 /// Reads a bag and analyzes it; see [`analyze`].
@@ -144,7 +149,8 @@ pub fn analyze(
     let track = true_track(bag, path)?;
     let errors = tracking_errors(&track, &traj, opts.sample_hz, path)?;
     let windows = decode(bag, path, topics::REFERENCE_SHAPED)?;
-    let metrics = metrics(bag, path, &config, opts, &errors, &windows)?;
+    let realtime = decode(bag, path, topics::REALTIME)?;
+    let metrics = metrics(bag, path, &config, opts, &errors, (&windows, &realtime))?;
     Ok(RunAnalysis {
         metrics,
         config,
@@ -152,6 +158,7 @@ pub fn analyze(
         flown_xy: track.samples().map(|(_, p)| [p[0], p[1]]).collect(),
         shaped_xy: shaped(&windows).map(|w| xy(w.points[0].pos_m)).collect(),
         error_series: errors.series,
+        hop_ms: realtime.iter().filter_map(hop_durations).collect(),
     })
 }
 
@@ -262,7 +269,7 @@ fn metrics(
     config: &RunConfig,
     opts: &AnalyzeOptions,
     e: &TrackingErrors,
-    windows: &[ReferenceWindow],
+    (windows, realtime): (&[ReferenceWindow], &[RealtimeDiag]),
 ) -> Result<RunMetrics, AnalysisError> {
     let controller = controller_summary(&decode(bag, path, topics::CONTROLLER_DIAG)?);
     Ok(RunMetrics {
@@ -285,5 +292,6 @@ fn metrics(
         shaped_windows: shaped(windows).count(),
         shaper_fallbacks: windows.iter().filter(|w| w.fallback == 1).count(),
         solve_time: solve_time(&decode(bag, path, topics::TIMING)?),
+        realtime: realtime_summary(realtime),
     })
 }

@@ -22,6 +22,7 @@ mod diag;
 mod error;
 mod markdown;
 mod plot;
+mod realtime;
 mod report;
 mod stats;
 mod summary;
@@ -33,6 +34,7 @@ pub use analyze::{
 };
 pub use diag::{controller_summary, solve_time, status_name, ControllerSummary, SolveTime};
 pub use error::AnalysisError;
+pub use realtime::{hop_durations, realtime_summary, HopStats, RealtimeSummary, HOPS};
 pub use report::{
     write_json, write_report, write_report_with, MetricsFile, ReportOptions, BARS_FILE,
     METRICS_FILE, REPORT_FILE,

@@ -37,6 +37,47 @@ pub fn report(
         md += &format!("![{}]({file})\n\n", escape(caption));
     }
     md += &runs_table(runs);
+    md += &realtime_table(runs);
+    md
+}
+
+/// Real-time runs only: failsafe ticks and p50 / p99 / max per hop.
+fn realtime_table(runs: &[&RunMetrics]) -> String {
+    let timed: Vec<_> = runs
+        .iter()
+        .filter_map(|r| Some((r, r.realtime.as_ref()?)))
+        .collect();
+    if timed.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "\n## Real-time timing (wall clock, `/plant/realtime`)\n\nPer hop, p50 / p99 / max in ms, \
+         over the ticks whose own command was applied within the tick; a hop starts where the \
+         previous one ended, \"end to end\" runs from the measurement to the applied command.\n\n\
+         | Label | Trajectory | Seed | Ticks (measured) | Failsafe ticks |",
+    );
+    for hop in crate::HOPS {
+        let _ = write!(md, " {hop} |");
+    }
+    md += "\n|---|---|---:|---:|---:|";
+    md += &"---:|".repeat(crate::HOPS.len());
+    md += "\n";
+    for (r, t) in timed {
+        let _ = write!(
+            md,
+            "| {} | {} | {} | {} ({}) | {} |",
+            escape(&r.label),
+            escape(&r.trajectory),
+            r.seed,
+            t.ticks,
+            t.measured_ticks,
+            t.failsafe_ticks
+        );
+        for (_, h) in &t.hops {
+            let _ = write!(md, " {:.3} / {:.3} / {:.3} |", h.p50_ms, h.p99_ms, h.max_ms);
+        }
+        md += "\n";
+    }
     md
 }
 

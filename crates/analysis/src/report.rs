@@ -1,6 +1,6 @@
 //! The experiment report: `report.md`, its SVG figures and `metrics.json`.
 
-use crate::plot::{draw_rms_bars, draw_xy_paths, XyKind, XyPlot, XySeries};
+use crate::plot::{draw_latency_cdf, draw_rms_bars, draw_xy_paths, XyKind, XyPlot, XySeries};
 use crate::summary::Summary;
 use crate::{markdown, AnalysisError, RunAnalysis, RunMetrics};
 use serde::Serialize;
@@ -101,6 +101,20 @@ pub fn write_report_with(
         let plot = xy_plot(runs, &figure_summary, trajectory);
         draw_xy_paths(&out_dir.join(&file), &plot)?;
         figures.push((plot.title, file));
+    }
+    for (i, run) in runs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| !r.hop_ms.is_empty())
+    {
+        let file = format!("latency_{}.svg", i + 1);
+        let m = &run.metrics;
+        let title = format!(
+            "Real-time latency per hop: {} on {} (seed {})",
+            m.label, m.trajectory, m.seed
+        );
+        draw_latency_cdf(&out_dir.join(&file), &title, &run.hop_ms)?;
+        figures.push((title, file));
     }
     write_json(runs, &out_dir.join(METRICS_FILE))?;
     let text = markdown::report(title, notes, &summary, &metrics, &figures);

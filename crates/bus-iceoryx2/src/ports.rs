@@ -251,22 +251,45 @@ impl RawSubscriber for IceoryxRaw {
 /// Blocks until a notification or the deadline (`None`: no deadline); false once it passed.
 fn wait(listener: &Listener<Ipc>, deadline: Option<Instant>) -> Result<bool, BusError> {
     use iceoryx2::port::listener::ListenerWaitError::InterruptSignal;
-    let waited = match deadline {
-        Some(d) => {
-            let left = d.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return Ok(false);
-            }
-            // iceoryx2 sets the wait as a socket timeout in whole microseconds, and a
-            // timeout of 0 us is no timeout: never ask for less than 1 us.
-            listener.timed_wait(|_| {}, left.max(Duration::from_micros(1)))
-        }
-        None => listener.blocking_wait(|_| {}),
+    let Some(deadline) = deadline else {
+        return match listener.blocking_wait(|_| {}) {
+            // A signal cut the wait short: look at the queue, then wait for the rest.
+            Ok(_) | Err(InterruptSignal) => Ok(true),
+            Err(e) => Err(backend(format!("wait: {e}"))),
+        };
     };
-    match waited {
-        // A signal cut the wait short: look at the queue, then wait for the rest.
-        Ok(_) | Err(InterruptSignal) => Ok(true),
-        Err(e) => Err(backend(format!("wait: {e}"))),
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        return Ok(false);
+    }
+    match poll_readable(listener, left)? {
+        true => listener
+            .try_wait(|_| {})
+            .map(|_| true)
+            .map_err(|e| backend(format!("wait: {e}"))),
+        false => Ok(false),
+    }
+}
+
+/// Waits up to `left` for the listener's descriptor to become readable. Not the listener's
+/// own timed wait: that is a socket timeout, which Linux counts in scheduler ticks (4 ms at
+/// 250 Hz, and 0 us means never), too coarse for a real-time deadline; ppoll sleeps on a
+/// high-resolution timer. The one `unsafe` of the backend: iceoryx2 hands out the descriptor
+/// only as a raw number.
+#[allow(unsafe_code)]
+fn poll_readable(listener: &Listener<Ipc>, left: std::time::Duration) -> Result<bool, BusError> {
+    use iceoryx2::prelude::FileDescriptorBased;
+    use nix::errno::Errno;
+    use nix::poll::{ppoll, PollFd, PollFlags};
+    use nix::sys::time::TimeSpec;
+    // SAFETY: the descriptor belongs to the listener, which outlives this call.
+    let fd =
+        unsafe { std::os::fd::BorrowedFd::borrow_raw(listener.file_descriptor().native_handle()) };
+    let mut fds = [PollFd::new(fd, PollFlags::POLLIN)];
+    match ppoll(&mut fds, Some(TimeSpec::from_duration(left)), None) {
+        Ok(n) => Ok(n > 0),
+        Err(Errno::EINTR) => Ok(true), // look at the queue, then wait for the rest
+        Err(e) => Err(backend(format!("poll: {e}"))),
     }
 }
 

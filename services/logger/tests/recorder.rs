@@ -98,7 +98,12 @@ fn pipeline_topics_are_recorded_as_they_came() {
     assert_eq!(stats.total_rejected(), 0);
 
     let bag = Bag::open(&path).expect("open");
-    assert_eq!(bag.metadata, metadata());
+    let mut expected = metadata();
+    expected.insert("logger.rejected".into(), "0".into());
+    assert_eq!(
+        bag.metadata, expected,
+        "the run's, and what the logger refused"
+    );
     let pipeline: Vec<_> = bag
         .messages
         .iter()

@@ -69,6 +69,10 @@ impl<B: Bus> Plant<B> {
                     let late =
                         self.receive_until(&mut cmds, wall(stamp + s * step_ns), tick, &mut hops)?;
                     if s == 0 {
+                        if j == 0 {
+                            // Taken before publishing: a fast subscriber hears it at once.
+                            hops.measurement = wall_ns();
+                        }
                         self.publish_sample(index)?;
                         if j == 0 {
                             jitter = late;
@@ -77,7 +81,6 @@ impl<B: Bus> Plant<B> {
                                 tick,
                                 phase: msg::PHASE_RUNNING,
                             })?;
-                            hops.measurement = wall_ns();
                         }
                     }
                     let u = self.applied_command(&mut cmds, tick, rt, &mut hops);
