@@ -7,13 +7,15 @@ use serde::Serialize;
 
 /// The hops of a command's way, each from the previous instant: the estimator (measurement
 /// published -> flat state published), the controller (-> command published), the transport
-/// (-> received by the plant), the plant (-> applied, at the next physics step), and the
-/// whole path (measurement published -> applied).
-pub const HOPS: [&str; 5] = [
+/// (-> received by the plant), the plant (-> applied, at the next physics step); then two
+/// sums: "to the plant" (measurement published -> command received) and "end to end"
+/// (measurement published -> command applied).
+pub const HOPS: [&str; 6] = [
     "estimator",
     "controller",
     "transport",
     "plant",
+    "to the plant",
     "end to end",
 ];
 
