@@ -142,11 +142,21 @@ struct Inner {
     dropped: Arc<std::sync::atomic::AtomicU64>,
 }
 
+/// A iceoryx2 failure without an error of iceoryx2's own.
 pub(crate) fn backend(what: String) -> BusError {
     BusError::Backend {
         backend: "iceoryx2",
         what,
+        source: None,
     }
+}
+
+/// A iceoryx2 failure while doing `what`, keeping iceoryx2's error as the source.
+pub(crate) fn backend_err(
+    what: impl Into<String>,
+    source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+) -> BusError {
+    BusError::backend("iceoryx2", what, source)
 }
 
 impl IceoryxBus {
@@ -170,7 +180,7 @@ impl IceoryxBus {
             )
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
-            .map_err(|e| backend(format!("create node: {e}")))?;
+            .map_err(|e| backend_err("create node", e))?;
         let bus = Self {
             inner: Arc::new(Inner {
                 node: Mutex::new(node),
@@ -245,7 +255,7 @@ impl IceoryxBus {
             .max_subscribers(MAX_SUBSCRIBERS)
             .max_nodes(MAX_NODES)
             .open_or_create()
-            .map_err(|e| backend(format!("open service {name}: {e}")))
+            .map_err(|e| backend_err(format!("open service {name}"), e))
     }
 
     /// Opens (or creates) the event service of `topic`.
@@ -273,12 +283,12 @@ impl IceoryxBus {
             .max_listeners(listeners)
             .max_nodes(MAX_NODES)
             .open_or_create()
-            .map_err(|e| backend(format!("open event service {name}: {e}")))
+            .map_err(|e| backend_err(format!("open event service {name}"), e))
     }
 }
 
 fn service_name(name: &str) -> Result<ServiceName, BusError> {
-    ServiceName::new(name).map_err(|e| backend(format!("service name {name:?}: {e}")))
+    ServiceName::new(name).map_err(|e| backend_err(format!("service name {name:?}"), e))
 }
 
 impl Bus for IceoryxBus {

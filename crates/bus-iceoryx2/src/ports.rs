@@ -1,7 +1,7 @@
 //! Publishers and subscribers of the iceoryx2 bus.
 
 use crate::raw::{check_finite, raw_port, ReceiveCdr};
-use crate::{backend, IceoryxBus, Ipc, QUEUE_DEPTH};
+use crate::{backend_err, IceoryxBus, Ipc, QUEUE_DEPTH};
 use flatflow_bus::{BusError, Publisher, RawSample, RawSubscriber, Subscriber};
 use flatflow_msgs::{Message, MsgError, Topic};
 use iceoryx2::port::listener::Listener;
@@ -65,7 +65,7 @@ fn send_port<M: Message>(
         .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
         .set_backpressure_handler(give_up)
         .create()
-        .map_err(|e| backend(format!("publisher on {topic}: {e}")))
+        .map_err(|e| backend_err(format!("publisher on {topic}"), e))
 }
 
 /// The receiving port of `topic`, attached to the publishers already there.
@@ -78,11 +78,11 @@ pub(crate) fn receive_port<M: Message>(
         .subscriber_builder()
         .buffer_size(QUEUE_DEPTH)
         .create()
-        .map_err(|e| backend(format!("subscriber on {topic}: {e}")))?;
+        .map_err(|e| backend_err(format!("subscriber on {topic}"), e))?;
     // Attach to the publishers already there now, not at the first receive, so that their
     // full-queue blocking applies from the start.
     port.update_connections()
-        .map_err(|e| backend(format!("connect subscriber on {topic}: {e}")))?;
+        .map_err(|e| backend_err(format!("connect subscriber on {topic}"), e))?;
     Ok(port)
 }
 
@@ -90,14 +90,14 @@ fn notifier(service: event::PortFactory<Ipc>, what: &str) -> Result<Notifier<Ipc
     service
         .notifier_builder()
         .create()
-        .map_err(|e| backend(format!("notifier of {what}: {e}")))
+        .map_err(|e| backend_err(format!("notifier of {what}"), e))
 }
 
 fn listener(service: event::PortFactory<Ipc>, what: &str) -> Result<Listener<Ipc>, BusError> {
     service
         .listener_builder()
         .create()
-        .map_err(|e| backend(format!("listener of {what}: {e}")))
+        .map_err(|e| backend_err(format!("listener of {what}"), e))
 }
 
 impl<M: Message> IceoryxPublisher<M> {
@@ -117,17 +117,17 @@ impl<M: Message> IceoryxPublisher<M> {
         let slot = self
             .port
             .loan_uninit()
-            .map_err(|e| backend(format!("loan: {e}")))?;
+            .map_err(|e| backend_err("loan", e))?;
         slot.write_payload(msg)
             .send()
-            .map_err(|e| backend(format!("send: {e}")))?;
+            .map_err(|e| backend_err("send", e))?;
         Ok(())
     }
 
     fn notify(&self) -> Result<(), BusError> {
         for n in [&self.topic_notifier, &self.namespace_notifier] {
             n.notify()
-                .map_err(|e| backend(format!("notify on {}: {e}", self.topic)))?;
+                .map_err(|e| backend_err(format!("notify on {}", self.topic), e))?;
         }
         Ok(())
     }
@@ -164,11 +164,7 @@ impl<M: Message> IceoryxSubscriber<M> {
 
     /// The next valid queued message; invalid ones are counted and skipped.
     fn take(&mut self) -> Result<Option<M>, BusError> {
-        let receive = || {
-            self.port
-                .receive()
-                .map_err(|e| backend(format!("receive: {e}")))
-        };
+        let receive = || self.port.receive().map_err(|e| backend_err("receive", e));
         while let Some(sample) = receive()? {
             let msg = *sample.payload();
             match check_finite(&msg) {
@@ -255,7 +251,7 @@ fn wait(listener: &Listener<Ipc>, deadline: Option<Instant>) -> Result<bool, Bus
         return match listener.blocking_wait(|_| {}) {
             // A signal cut the wait short: look at the queue, then wait for the rest.
             Ok(_) | Err(InterruptSignal) => Ok(true),
-            Err(e) => Err(backend(format!("wait: {e}"))),
+            Err(e) => Err(backend_err("wait", e)),
         };
     };
     let left = deadline.saturating_duration_since(Instant::now());
@@ -266,7 +262,7 @@ fn wait(listener: &Listener<Ipc>, deadline: Option<Instant>) -> Result<bool, Bus
         true => listener
             .try_wait(|_| {})
             .map(|_| true)
-            .map_err(|e| backend(format!("wait: {e}"))),
+            .map_err(|e| backend_err("wait", e)),
         false => Ok(false),
     }
 }
@@ -289,7 +285,7 @@ fn poll_readable(listener: &Listener<Ipc>, left: std::time::Duration) -> Result<
     match ppoll(&mut fds, Some(TimeSpec::from_duration(left)), None) {
         Ok(n) => Ok(n > 0),
         Err(Errno::EINTR) => Ok(true), // look at the queue, then wait for the rest
-        Err(e) => Err(backend(format!("poll: {e}"))),
+        Err(e) => Err(backend_err("poll", e)),
     }
 }
 

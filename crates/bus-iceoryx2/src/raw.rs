@@ -3,7 +3,7 @@
 //! (feature `iceoryx2` of `flatflow-msgs`), so no table of types is kept here.
 
 use crate::ports::receive_port;
-use crate::{backend, IceoryxBus, Ipc};
+use crate::{backend, backend_err, IceoryxBus, Ipc};
 use flatflow_bus::BusError;
 use flatflow_msgs::topics::{self, Visit};
 use flatflow_msgs::{encode, Message, MsgError, Topic};
@@ -17,9 +17,7 @@ pub(crate) trait ReceiveCdr: Send {
 
 impl<T: Message> ReceiveCdr for Subscriber<Ipc, T, ()> {
     fn receive_cdr(&self) -> Result<Option<Result<Vec<u8>, MsgError>>, BusError> {
-        let sample = self
-            .receive()
-            .map_err(|e| backend(format!("receive: {e}")))?;
+        let sample = self.receive().map_err(|e| backend_err("receive", e))?;
         Ok(sample.map(|s| check_finite(s.payload()).map(|()| encode(s.payload()))))
     }
 }

@@ -3,7 +3,7 @@
 //! tool watches them with [`AliveWatch`]. zenoh withdraws a token when its session closes or
 //! its link is lost, so a crashed service disappears too.
 
-use crate::backend;
+use crate::backend_err;
 use flatflow_bus::BusError;
 use std::collections::BTreeSet;
 use zenoh::handlers::FifoChannelHandler;
@@ -25,7 +25,7 @@ pub(crate) fn declare(session: &Session, key: String) -> Result<LivelinessToken,
         .liveliness()
         .declare_token(key.clone())
         .wait()
-        .map_err(|e| backend(format!("liveliness token {key}: {e}")))
+        .map_err(|e| backend_err(format!("liveliness token {key}"), e))
 }
 
 /// The set of live service tokens, kept up to date from zenoh's liveliness samples.
@@ -41,7 +41,7 @@ impl AliveWatch {
             .declare_subscriber(EVERY_TOKEN)
             .history(true)
             .wait()
-            .map_err(|e| backend(format!("liveliness subscriber: {e}")))?;
+            .map_err(|e| backend_err("liveliness subscriber", e))?;
         Ok(Self {
             subscriber,
             alive: BTreeSet::new(),

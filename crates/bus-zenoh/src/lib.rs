@@ -68,11 +68,21 @@ pub struct ZenohBus {
     _alive: Option<Arc<zenoh::liveliness::LivelinessToken>>,
 }
 
+/// A zenoh failure without an error of zenoh's own.
 pub(crate) fn backend(what: String) -> BusError {
     BusError::Backend {
         backend: "zenoh",
         what,
+        source: None,
     }
+}
+
+/// A zenoh failure while doing `what`, keeping zenoh's error as the source.
+pub(crate) fn backend_err(
+    what: impl Into<String>,
+    source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+) -> BusError {
+    BusError::backend("zenoh", what, source)
 }
 
 impl ZenohBus {
@@ -82,7 +92,7 @@ impl ZenohBus {
         let config = options.to_config()?;
         let session = zenoh::open(config)
             .wait()
-            .map_err(|e| backend(format!("open: {e}")))?;
+            .map_err(|e| backend_err("open", e))?;
         let alive = match &options.alive_as {
             Some(name) => Some(Arc::new(alive::declare(
                 &session,

@@ -1,6 +1,6 @@
 //! How a zenoh bus connects: [`ZenohOptions`], mapped onto a `zenoh::Config`.
 
-use crate::backend;
+use crate::{backend, backend_err};
 use flatflow_bus::BusError;
 use serde_json::json;
 use std::path::PathBuf;
@@ -196,7 +196,7 @@ impl ZenohOptions {
 fn set(config: &mut zenoh::Config, key: &str, value: serde_json::Value) -> Result<(), BusError> {
     config
         .insert_json5(key, &value.to_string())
-        .map_err(|e| backend(format!("config {key} = {value}: {e}")))
+        .map_err(|e| backend_err(format!("config {key} = {value}"), e))
 }
 
 #[cfg(test)]
@@ -287,6 +287,9 @@ mod tests {
             connect: vec!["nonsense".into()],
             ..Default::default()
         };
-        assert!(options.to_config().is_err());
+        let err = options.to_config().expect_err("not an endpoint");
+        // zenoh's own error is kept as the source, and shown after what was being done.
+        let source = std::error::Error::source(&err).expect("zenoh's error as the source");
+        assert!(err.to_string().ends_with(&source.to_string()), "{err}");
     }
 }

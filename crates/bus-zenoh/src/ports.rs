@@ -1,6 +1,6 @@
 //! Publishers and subscribers of the zenoh bus.
 
-use crate::backend;
+use crate::backend_err;
 use crossbeam_channel::{bounded, Receiver, RecvTimeoutError};
 use flatflow_bus::{BusError, Publisher, RawSample, RawSubscriber, Subscriber};
 use flatflow_msgs::{decode, encode, Message, Topic};
@@ -52,7 +52,7 @@ impl<M: Message> ZenohPublisher<M> {
             .congestion_control(congestion)
             .encoding(Encoding::APPLICATION_CDR)
             .wait()
-            .map_err(|e| backend(format!("publisher on {}: {e}", topic.name)))?;
+            .map_err(|e| backend_err(format!("publisher on {}", topic.name), e))?;
         Ok(Self {
             publisher,
             _session: session.clone(),
@@ -66,7 +66,7 @@ impl<M: Message> ZenohPublisher<M> {
     /// expression; false when none did. Lets a process publish its first message only once
     /// the subscribers of other processes are declared.
     pub fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, BusError> {
-        let err = |e: zenoh::Error| backend(format!("matching on {}: {e}", self.topic));
+        let err = |e: zenoh::Error| backend_err(format!("matching on {}", self.topic), e);
         let listener = self.publisher.matching_listener().wait().map_err(err)?;
         if self
             .publisher
@@ -99,7 +99,7 @@ impl<M: Message> Publisher<M> for ZenohPublisher<M> {
         self.publisher
             .put(encode(&msg))
             .wait()
-            .map_err(|e| backend(format!("put on {}: {e}", self.topic)))
+            .map_err(|e| backend_err(format!("put on {}", self.topic), e))
     }
 
     fn published(&self) -> u64 {
@@ -113,7 +113,7 @@ impl<M: Message> ZenohSubscriber<M> {
             .declare_subscriber(key)
             .with(FifoChannel::new(QUEUE_DEPTH))
             .wait()
-            .map_err(|e| backend(format!("subscriber on {}: {e}", topic.name)))?;
+            .map_err(|e| backend_err(format!("subscriber on {}", topic.name), e))?;
         Ok(Self {
             subscriber,
             _session: session.clone(),
@@ -128,7 +128,7 @@ impl<M: Message> ZenohSubscriber<M> {
             Some(d) => self.subscriber.recv_deadline(d),
             None => self.subscriber.recv().map(Some),
         };
-        got.map_err(|e| backend(format!("receive on {}: {e}", self.topic)))
+        got.map_err(|e| backend_err(format!("receive on {}", self.topic), e))
     }
 }
 
@@ -172,7 +172,7 @@ impl ZenohRaw {
                 .declare_subscriber(key.as_str())
                 .callback(forward)
                 .wait()
-                .map_err(|e| backend(format!("raw subscriber on {topic}: {e}")))?;
+                .map_err(|e| backend_err(format!("raw subscriber on {topic}"), e))?;
             subscribers.push(sub);
         }
         Ok(Self {

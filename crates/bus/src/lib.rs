@@ -19,12 +19,15 @@ use std::time::Duration;
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
     /// The backend failed.
-    #[error("{backend} bus: {what}")]
+    #[error("{backend} bus: {what}{}", caused_by(.source))]
     Backend {
         /// Backend name.
         backend: &'static str,
-        /// What happened.
+        /// What it was doing.
         what: String,
+        /// The backend's own error, when it gave one.
+        #[source]
+        source: Option<Box<dyn std::error::Error + Send + Sync>>,
     },
     /// Bytes on a topic did not decode (counted by the subscriber as rejected).
     #[error("topic {topic}: {source}")]
@@ -34,6 +37,26 @@ pub enum BusError {
         /// Decoder error.
         source: MsgError,
     },
+}
+
+/// ": <source>" for a backend error that has one.
+fn caused_by(source: &Option<Box<dyn std::error::Error + Send + Sync>>) -> String {
+    source.as_ref().map_or(String::new(), |s| format!(": {s}"))
+}
+
+impl BusError {
+    /// A backend failure with the backend's own error as its source.
+    pub fn backend(
+        backend: &'static str,
+        what: impl Into<String>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        Self::Backend {
+            backend,
+            what: what.into(),
+            source: Some(source.into()),
+        }
+    }
 }
 
 /// A connection to the bus, cheap to clone.

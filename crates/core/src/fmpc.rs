@@ -19,9 +19,9 @@ use crate::params::{Limits, ModelParams, G};
 use crate::trajectory::RefSample;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::implementations::default::SolverError;
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SolverStatus, SupportedConeT,
-};
+/// Clarabel's solver status, as [`Failure::Status`] carries it.
+pub use clarabel::solver::SolverStatus;
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
 
 mod axis;

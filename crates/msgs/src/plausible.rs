@@ -178,7 +178,10 @@ macro_rules! per_tick {
 }
 per_tick! {
     Command => |m| at_most("mode", m.mode, u64::from(crate::MODE_HOVER));
-    ControllerDiag => |m| at_most("status", m.status, u64::from(crate::STATUS_ACTIVE_SET));
+    ControllerDiag => |m| at_most("status", m.status, u64::from(crate::STATUS_ACTIVE_SET))
+        .or_else(|| at_most("failure", m.failure, u64::from(crate::FAILURE_NON_FINITE)))
+        .or_else(|| at_most("failure_axis", m.failure_axis, 4))
+        .or_else(|| at_most("solver_status", m.solver_status, 11));
     Timing => |_m| None;
     RealtimeDiag => |m| at_most("failsafe", m.failsafe, 1);
 }

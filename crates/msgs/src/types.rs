@@ -296,7 +296,24 @@ pub struct ControllerDiag {
     pub cost: f64,
     /// Position predicted one tick ahead.
     pub predicted_pos_m: [f64; 3],
+    /// Why this tick fell back: one of the FAILURE_* constants.
+    pub failure: u8,
+    /// The axis that failed: 0 none, 1 x, 2 y, 3 z, 4 yaw.
+    pub failure_axis: u8,
+    /// With FAILURE_SOLVER_STATUS: Clarabel's `SolverStatus` (schemas/ControllerDiag.msg).
+    pub solver_status: u8,
 }
+
+/// Diagnostics failure: none.
+pub const FAILURE_NONE: u8 = 0;
+/// Diagnostics failure: non-finite flat state or a window shorter than the horizon.
+pub const FAILURE_INPUT: u8 = 1;
+/// Diagnostics failure: Clarabel refused the tick's data update.
+pub const FAILURE_DATA_UPDATE: u8 = 2;
+/// Diagnostics failure: Clarabel stopped without a solution (see `solver_status`).
+pub const FAILURE_SOLVER_STATUS: u8 = 3;
+/// Diagnostics failure: the solution was not finite.
+pub const FAILURE_NON_FINITE: u8 = 4;
 message!(ControllerDiag, schema!("ControllerDiag.msg"), |m| {
     [&[m.cost][..], &m.predicted_pos_m].concat()
 });

@@ -96,6 +96,7 @@ fn controller_and_clock_messages_round_trip() {
         fallback_count: 1,
         cost: 12.5,
         predicted_pos_m: [0.1, 0.2, 0.3],
+        ..Default::default()
     });
     round_trip(Timing {
         header: header(6, 60_000_000),
@@ -180,6 +181,9 @@ fn diag_golden() -> (ControllerDiag, Vec<u8>) {
         fallback_count: 1,
         cost: 1.0,
         predicted_pos_m: [0.5, -0.25, 1.0],
+        failure: 3,
+        failure_axis: 2,
+        solver_status: 7,
     };
     #[rustfmt::skip]
     let bytes = vec![
@@ -195,6 +199,7 @@ fn diag_golden() -> (ControllerDiag, Vec<u8>) {
         0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xe0, 0x3f, // predicted_pos_m[0] = 0.5  @48
         0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xd0, 0xbf, // predicted_pos_m[1] = -0.25 @56
         0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0xf0, 0x3f, // predicted_pos_m[2] = 1.0  @64
+        0x03, 0x02, 0x07,                               // failure, axis, status     @72
     ];
     (msg, bytes)
 }

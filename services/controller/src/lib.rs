@@ -94,6 +94,31 @@ impl Law {
     }
 }
 
+/// The failure fields of `/controller/diagnostics` (the rest default).
+fn failure_fields(f: Option<Failure>) -> msg::ControllerDiag {
+    let axis = |name: &str| match name {
+        "x" => 1,
+        "y" => 2,
+        "z" => 3,
+        _ => 4,
+    };
+    let (failure, failure_axis, solver_status) = match f {
+        None => (msg::FAILURE_NONE, 0, 0),
+        Some(Failure::Input) => (msg::FAILURE_INPUT, 0, 0),
+        Some(Failure::Update { axis: a }) => (msg::FAILURE_DATA_UPDATE, axis(a), 0),
+        Some(Failure::Status { axis: a, status }) => {
+            (msg::FAILURE_SOLVER_STATUS, axis(a), status as u8)
+        }
+        Some(Failure::NonFinite { axis: a }) => (msg::FAILURE_NON_FINITE, axis(a), 0),
+    };
+    msg::ControllerDiag {
+        failure,
+        failure_axis,
+        solver_status,
+        ..Default::default()
+    }
+}
+
 /// A reference that holds the current position (PD without a window).
 fn hold(z: &FlatState) -> RefSample {
     RefSample {
@@ -126,6 +151,7 @@ fn fmpc_output(s: &FmpcStep) -> TickOutput {
         fallback_count: s.fallback_count,
         cost: s.cost,
         predicted_pos_m: [s.z_op.x, s.z_op.y, s.z_op.z],
+        ..failure_fields(s.failure)
     };
     TickOutput {
         input: s.input,
@@ -267,5 +293,35 @@ impl<B: Bus> ControllerService<B> {
             peer,
             waited: self.opts.timeout,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn why_the_fmpc_fell_back_reaches_the_diagnostics() {
+        let step = FmpcStep {
+            input: Input::default(),
+            z_op: FlatState::default(),
+            v_op: Default::default(),
+            outcome: Outcome::ShiftedPlan,
+            iterations: 0,
+            active_bounds: 0,
+            cost: 0.0,
+            fallback_count: 1,
+            failure: Some(Failure::Input),
+        };
+        let out = fmpc_output(&step);
+        assert_eq!(out.diag.status, msg::STATUS_FAILED);
+        assert_eq!(out.diag.failure, msg::FAILURE_INPUT);
+        let status = Failure::Status {
+            axis: "z",
+            status: flatflow_core::fmpc::SolverStatus::MaxIterations,
+        };
+        let f = failure_fields(Some(status));
+        assert_eq!((f.failure, f.failure_axis, f.solver_status), (3, 3, 7));
+        assert_eq!(failure_fields(None).failure, msg::FAILURE_NONE);
     }
 }
