@@ -3,6 +3,7 @@
 mod analyze;
 mod collect;
 mod experiment;
+mod fleet;
 mod identify;
 mod replay;
 mod resim;
@@ -53,6 +54,8 @@ enum Command {
     Acl(secure::AclArgs),
     /// Print the run configuration `run` would use (the file `service --config` reads).
     Config(run::ConfigArgs),
+    /// Several vehicles at once, each its own pipeline and bag, and their summary.
+    Fleet(fleet::FleetArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh.
     Replay(replay::ReplayArgs),
     /// Re-run one service on a bag's recorded inputs and compare its outputs.
@@ -93,6 +96,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Collect(a) => collect::main(a),
         Command::Train(a) => train::main(a),
         Command::Config(a) => run::print_config(a),
+        Command::Fleet(a) => fleet::main(a),
         Command::Replay(a) => replay::main(a),
         Command::Resim(a) => resim::main(a),
         Command::Study(a) => study::main(a),

@@ -1,0 +1,264 @@
+//! A fleet: `N` vehicles flown at once, each its own pipeline (a `flatflow run` process with
+//! its services, in a namespace of its own, so the pipelines share the transport but not a
+//! topic), one bag per vehicle, and a summary: per vehicle the RMS, the failsafe ticks and the
+//! latency percentiles of its `/plant/realtime`, and the worst of each over the fleet.
+//!
+//! The fleet drives the `flatflow` executable it is given rather than the launcher library,
+//! so that it sits beside the CLI and imports nothing above it.
+#![deny(missing_docs)]
+
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+/// Why a fleet could not fly.
+#[derive(Debug, thiserror::Error)]
+pub enum FleetError {
+    /// No vehicle asked for.
+    #[error("a fleet needs at least one vehicle")]
+    Empty,
+    /// A run argument the fleet sets itself.
+    #[error("{0} is set by the fleet per vehicle; leave it out of the run arguments")]
+    Reserved(String),
+    /// The output directory could not be made.
+    #[error("cannot create {path}: {source}")]
+    Create {
+        /// The directory.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A vehicle's `flatflow run` did not start.
+    #[error("vehicle {vehicle}: cannot start {exe}: {source}")]
+    Spawn {
+        /// Vehicle index, from 1.
+        vehicle: usize,
+        /// The executable.
+        exe: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// A vehicle's flight failed.
+    #[error("vehicle {vehicle}: flatflow run failed ({status}): {stderr}")]
+    Failed {
+        /// Vehicle index, from 1.
+        vehicle: usize,
+        /// Its exit status.
+        status: String,
+        /// The end of what it printed on stderr.
+        stderr: String,
+    },
+    /// A vehicle's summary was not the JSON `flatflow run --json` prints.
+    #[error("vehicle {vehicle}: unreadable summary: {reason}")]
+    Summary {
+        /// Vehicle index, from 1.
+        vehicle: usize,
+        /// What was wrong.
+        reason: String,
+    },
+}
+
+/// What to fly.
+#[derive(Debug, Clone)]
+pub struct FleetOptions {
+    /// The `flatflow` executable.
+    pub exe: PathBuf,
+    /// Vehicles, at least 1.
+    pub vehicles: usize,
+    /// Arguments of `flatflow run` for every vehicle (not `--bag`, `--report`, `--json`).
+    pub run_args: Vec<String>,
+    /// Where the bags go: `vehicle-<i>.mcap` (and `vehicle-<i>-report/`).
+    pub out_dir: PathBuf,
+}
+
+/// One vehicle's flight.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Vehicle {
+    /// Index, from 1.
+    pub index: usize,
+    /// Its bag.
+    pub bag: PathBuf,
+    /// RMS tracking error at 7 Hz, m.
+    pub rms_m: f64,
+    /// Real time: ticks flown on the failsafe hover (0 in lock-step).
+    pub failsafe_ticks: u64,
+    /// Real time: p99 from the measurement to the command received, ms.
+    pub to_plant_p99_ms: Option<f64>,
+    /// Real time: p99 from the measurement to the command applied, ms.
+    pub end_to_end_p99_ms: Option<f64>,
+}
+
+/// The fleet's flights and their worst figures.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FleetReport {
+    /// Per vehicle.
+    pub vehicles: Vec<Vehicle>,
+    /// Failsafe ticks over the fleet.
+    pub failsafe_ticks: u64,
+    /// Largest RMS, m.
+    pub worst_rms_m: f64,
+    /// Largest p99 measurement -> command received, ms.
+    pub worst_to_plant_p99_ms: Option<f64>,
+    /// Largest p99 measurement -> command applied, ms.
+    pub worst_end_to_end_p99_ms: Option<f64>,
+}
+
+/// Arguments the fleet sets per vehicle.
+const RESERVED: [&str; 3] = ["--bag", "--report", "--json"];
+
+/// Flies the fleet: starts every vehicle's `flatflow run` at once, waits for all, reads
+/// their summaries.
+pub fn fly(o: &FleetOptions) -> Result<FleetReport, FleetError> {
+    if o.vehicles == 0 {
+        return Err(FleetError::Empty);
+    }
+    if let Some(a) = o
+        .run_args
+        .iter()
+        .find(|a| RESERVED.contains(&a.split('=').next().unwrap_or("")))
+    {
+        return Err(FleetError::Reserved(a.clone()));
+    }
+    std::fs::create_dir_all(&o.out_dir).map_err(|source| FleetError::Create {
+        path: o.out_dir.clone(),
+        source,
+    })?;
+    let children: Vec<(usize, Child)> = (1..=o.vehicles)
+        .map(|i| Ok((i, start(o, i)?)))
+        .collect::<Result<_, FleetError>>()?;
+    let vehicles = children
+        .into_iter()
+        .map(|(i, c)| finish(i, c, &bag_of(&o.out_dir, i)))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(report(vehicles))
+}
+
+fn bag_of(dir: &Path, i: usize) -> PathBuf {
+    dir.join(format!("vehicle-{i}.mcap"))
+}
+
+fn start(o: &FleetOptions, i: usize) -> Result<Child, FleetError> {
+    let bag = bag_of(&o.out_dir, i);
+    Command::new(&o.exe)
+        .arg("run")
+        .args(&o.run_args)
+        .arg("--bag")
+        .arg(&bag)
+        .arg("--report")
+        .arg(o.out_dir.join(format!("vehicle-{i}-report")))
+        .arg("--json")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map_err(|source| FleetError::Spawn {
+            vehicle: i,
+            exe: o.exe.clone(),
+            source,
+        })
+}
+
+fn finish(i: usize, child: Child, bag: &Path) -> Result<Vehicle, FleetError> {
+    let out = child.wait_with_output().map_err(|e| FleetError::Failed {
+        vehicle: i,
+        status: "not waited for".into(),
+        stderr: e.to_string(),
+    })?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let tail: Vec<&str> = err.lines().rev().take(5).collect();
+        return Err(FleetError::Failed {
+            vehicle: i,
+            status: out.status.to_string(),
+            stderr: tail.into_iter().rev().collect::<Vec<_>>().join("\n"),
+        });
+    }
+    vehicle(i, bag, &out.stdout)
+}
+
+/// A vehicle from its `flatflow run --json` summary.
+fn vehicle(index: usize, bag: &Path, json: &[u8]) -> Result<Vehicle, FleetError> {
+    let bad = |reason: String| FleetError::Summary {
+        vehicle: index,
+        reason,
+    };
+    let v: serde_json::Value = serde_json::from_slice(json).map_err(|e| bad(e.to_string()))?;
+    let m = &v["metrics"];
+    let rms_m = m["rms_7hz"]
+        .as_f64()
+        .ok_or_else(|| bad("no metrics.rms_7hz".into()))?;
+    let rt = &m["realtime"];
+    let hop_p99 =
+        |name: &str| rt["hops"].as_array()?.iter().find(|h| h[0] == name)?[1]["p99_ms"].as_f64();
+    Ok(Vehicle {
+        index,
+        bag: bag.to_owned(),
+        rms_m,
+        failsafe_ticks: rt["failsafe_ticks"].as_u64().unwrap_or(0),
+        to_plant_p99_ms: hop_p99("to the plant"),
+        end_to_end_p99_ms: hop_p99("end to end"),
+    })
+}
+
+fn report(vehicles: Vec<Vehicle>) -> FleetReport {
+    let worst = |f: fn(&Vehicle) -> Option<f64>| vehicles.iter().filter_map(f).reduce(f64::max);
+    FleetReport {
+        failsafe_ticks: vehicles.iter().map(|v| v.failsafe_ticks).sum(),
+        worst_rms_m: worst(|v| Some(v.rms_m)).unwrap_or(0.0),
+        worst_to_plant_p99_ms: worst(|v| v.to_plant_p99_ms),
+        worst_end_to_end_p99_ms: worst(|v| v.end_to_end_p99_ms),
+        vehicles,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SUMMARY: &str = r#"{"metrics": {"rms_7hz": 0.17, "realtime": {"failsafe_ticks": 2,
+        "hops": [["to the plant", {"p50_ms": 0.3, "p99_ms": 1.2, "max_ms": 1.6}],
+                 ["end to end", {"p50_ms": 2.5, "p99_ms": 2.6, "max_ms": 2.7}]]}}}"#;
+
+    #[test]
+    fn summaries_are_read_and_the_worst_vehicle_found() {
+        let a = vehicle(1, Path::new("a.mcap"), SUMMARY.as_bytes()).unwrap();
+        assert_eq!(
+            (a.failsafe_ticks, a.to_plant_p99_ms, a.end_to_end_p99_ms),
+            (2, Some(1.2), Some(2.6))
+        );
+        let lockstep =
+            vehicle(2, Path::new("b.mcap"), br#"{"metrics": {"rms_7hz": 0.2}}"#).unwrap();
+        assert_eq!(
+            (lockstep.failsafe_ticks, lockstep.to_plant_p99_ms),
+            (0, None)
+        );
+        let r = report(vec![a, lockstep]);
+        assert_eq!(
+            (r.failsafe_ticks, r.worst_rms_m, r.worst_to_plant_p99_ms),
+            (2, 0.2, Some(1.2))
+        );
+        assert!(matches!(
+            vehicle(3, Path::new("c"), b"not json"),
+            Err(FleetError::Summary { vehicle: 3, .. })
+        ));
+    }
+
+    #[test]
+    fn bad_options_are_errors_before_anything_runs() {
+        let dir = tempfile::tempdir().unwrap();
+        let o = |vehicles, run_args: &[&str]| FleetOptions {
+            exe: PathBuf::from("/nonexistent/flatflow"),
+            vehicles,
+            run_args: run_args.iter().map(|s| s.to_string()).collect(),
+            out_dir: dir.path().to_owned(),
+        };
+        assert!(matches!(fly(&o(0, &[])), Err(FleetError::Empty)));
+        assert!(matches!(
+            fly(&o(2, &["--bag=x.mcap"])),
+            Err(FleetError::Reserved(_))
+        ));
+        assert!(matches!(
+            fly(&o(1, &[])),
+            Err(FleetError::Spawn { vehicle: 1, .. })
+        ));
+    }
+}
