@@ -12,6 +12,7 @@ mod run;
 mod secure;
 mod service;
 mod study;
+mod topic;
 mod train;
 mod trajectory;
 
@@ -54,6 +55,9 @@ enum Command {
     Acl(secure::AclArgs),
     /// Print the run configuration `run` would use (the file `service --config` reads).
     Config(run::ConfigArgs),
+    /// Topic tools like `ros2 topic`: list, echo, hz (listening only).
+    #[command(subcommand)]
+    Topic(topic::TopicCommand),
     /// Several vehicles at once, each its own pipeline and bag, and their summary.
     Fleet(fleet::FleetArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh.
@@ -97,6 +101,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(a) => train::main(a),
         Command::Config(a) => run::print_config(a),
         Command::Fleet(a) => fleet::main(a),
+        Command::Topic(c) => topic::main(c),
         Command::Replay(a) => replay::main(a),
         Command::Resim(a) => resim::main(a),
         Command::Study(a) => study::main(a),

@@ -1,0 +1,248 @@
+//! Topic tools, like `ros2 topic`: [`list`] the registry's topics, [`echo`] a topic's messages
+//! decoded with its type, [`hz`] its rate. They only listen: they open subscribers and never
+//! publish (no hello, no report), so a flight with them attached is the flight without them.
+#![deny(missing_docs)]
+
+use flatflow_bus::{Bus, BusError, RawSubscriber};
+use flatflow_msgs::{decode, graph, topics, Message, Topic};
+use serde::Serialize;
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+/// Why a tool stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ToolError {
+    /// Not a topic of the registry.
+    #[error("unknown topic {0:?} (flatflow topic list)")]
+    UnknownTopic(String),
+    /// The bus failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// Writing the output failed (a closed pipe ends a tool quietly).
+    #[error("output: {0}")]
+    Output(#[from] std::io::Error),
+}
+
+/// One row of [`list`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct TopicRow {
+    /// Topic name.
+    pub name: &'static str,
+    /// ROS 2 type name.
+    pub type_name: &'static str,
+    /// The service that produces it (`every publishing service` for the report).
+    pub producer: String,
+    /// The services that consume it.
+    pub consumers: Vec<&'static str>,
+}
+
+/// Every recorded topic of the registry with its type, producer and consumers.
+pub fn list() -> Vec<TopicRow> {
+    topics::ALL
+        .iter()
+        .map(|t| TopicRow {
+            name: t.name,
+            type_name: t.type_name,
+            producer: graph::producer(t.name)
+                .map_or("every publishing service".into(), |s| s.name.into()),
+            consumers: graph::services()
+                .iter()
+                .filter(|s| s.consumes.iter().any(|c| c.name == t.name))
+                .map(|s| s.name)
+                .collect(),
+        })
+        .collect()
+}
+
+/// A message of `topic` as JSON, from its CDR bytes (the schema's field names).
+pub fn to_json(topic: &str, bytes: &[u8]) -> Result<serde_json::Value, ToolError> {
+    struct Json<'a>(&'a [u8]);
+    impl topics::Visit for Json<'_> {
+        type Out = Result<serde_json::Value, String>;
+        fn visit<M: Message>(self, _: Topic<M>) -> Self::Out {
+            let m: M = decode(self.0).map_err(|e| e.to_string())?;
+            serde_json::to_value(m).map_err(|e| e.to_string())
+        }
+    }
+    match topics::visit(topic, Json(bytes)) {
+        None => Err(ToolError::UnknownTopic(topic.into())),
+        Some(Ok(v)) => Ok(v),
+        Some(Err(why)) => Ok(serde_json::json!({ "malformed": why })),
+    }
+}
+
+/// One line for a person: `topic  field=value ...` (arrays of numbers compact, NUL-padded
+/// names as text).
+pub fn human(topic: &str, v: &serde_json::Value) -> String {
+    let mut line = topic.to_string();
+    if let Some(map) = v.as_object() {
+        for (k, x) in map {
+            line.push_str(&format!("  {k}={}", compact(x)));
+        }
+    }
+    line
+}
+
+fn compact(x: &serde_json::Value) -> String {
+    match x {
+        serde_json::Value::Object(m) => {
+            let inner: Vec<String> = m
+                .iter()
+                .map(|(k, v)| format!("{k}={}", compact(v)))
+                .collect();
+            format!("{{{}}}", inner.join(" "))
+        }
+        serde_json::Value::Array(a) if a.len() > 8 => format!("[{} items]", a.len()),
+        other => other.to_string(),
+    }
+}
+
+/// Prints messages of `topic` as they arrive until `count` were printed (or forever), one
+/// line each: JSON with `json`, else [`human`]. Returns how many were printed.
+pub fn echo<B: Bus>(
+    bus: &B,
+    topic: &str,
+    count: Option<u64>,
+    json: bool,
+    out: &mut impl Write,
+) -> Result<u64, ToolError> {
+    let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
+    let mut sub = bus.raw_subscriber(&[info.name])?;
+    listening(info.name);
+    let mut printed = 0;
+    while count.is_none_or(|c| printed < c) {
+        let Some(sample) = sub.recv_timeout(Duration::from_millis(200))? else {
+            continue;
+        };
+        let v = to_json(info.name, &sample.bytes)?;
+        let line = if json {
+            serde_json::json!({ "topic": info.name, "message": v }).to_string()
+        } else {
+            human(info.name, &v)
+        };
+        writeln!(out, "{line}")?;
+        printed += 1;
+    }
+    Ok(printed)
+}
+
+/// Says on stderr that the subscriber exists (what a script waits for before it starts a
+/// flight it wants to see from its first message).
+fn listening(topic: &str) {
+    eprintln!("listening to {topic}");
+}
+
+/// The rate of a topic over one window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rate {
+    /// Messages in the window.
+    pub messages: u64,
+    /// The window, s.
+    pub window_s: f64,
+    /// Messages per second.
+    pub hz: f64,
+}
+
+/// Measures the rate of `topic` over `windows` windows of `window` each (the first starts
+/// with the first message), calling `report` after each.
+pub fn hz<B: Bus>(
+    bus: &B,
+    topic: &str,
+    window: Duration,
+    windows: u64,
+    mut report: impl FnMut(&Rate) -> Result<(), ToolError>,
+) -> Result<Vec<Rate>, ToolError> {
+    let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
+    let mut sub = bus.raw_subscriber(&[info.name])?;
+    listening(info.name);
+    while sub.recv_timeout(Duration::from_millis(200))?.is_none() {}
+    let mut rates = Vec::new();
+    for _ in 0..windows {
+        let start = Instant::now();
+        let mut messages = 0;
+        while let Some(left) = window.checked_sub(start.elapsed()) {
+            if sub.recv_timeout(left)?.is_some() {
+                messages += 1;
+            }
+        }
+        let window_s = start.elapsed().as_secs_f64();
+        let r = Rate {
+            messages,
+            window_s,
+            hz: messages as f64 / window_s,
+        };
+        report(&r)?;
+        rates.push(r);
+    }
+    Ok(rates)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flatflow_bus::inproc::InProcBus;
+    use flatflow_bus::Publisher;
+    use flatflow_msgs::{encode, Clock};
+
+    #[test]
+    fn the_list_is_the_registry_and_messages_decode_to_their_fields() {
+        let rows = list();
+        assert_eq!(rows.len(), topics::ALL.len());
+        let clock = rows.iter().find(|r| r.name == topics::CLOCK.name).unwrap();
+        assert_eq!(clock.producer, "plant");
+        assert!(clock.consumers.contains(&"controller"));
+        let c = Clock {
+            tick: 7,
+            phase: 1,
+            ..Default::default()
+        };
+        let v = to_json(topics::CLOCK.name, &encode(&c)).unwrap();
+        assert_eq!(v["tick"], 7);
+        assert_eq!(
+            human(topics::CLOCK.name, &v),
+            "/plant/clock  header={seq=0 stamp_ns=0}  tick=7  phase=1"
+        );
+        assert!(to_json(topics::CLOCK.name, &[1, 2]).unwrap()["malformed"].is_string());
+        assert!(matches!(
+            to_json("/nope", &[]),
+            Err(ToolError::UnknownTopic(_))
+        ));
+    }
+
+    #[test]
+    fn echo_prints_what_arrives() {
+        let bus = InProcBus::new();
+        let mut p = bus.publisher(topics::CLOCK).unwrap();
+        let mut out = Vec::new();
+        let printed = std::thread::scope(|s| {
+            let bus = &bus;
+            let echo = s.spawn(move || {
+                let mut out = Vec::new();
+                let n = echo(bus, topics::CLOCK.name, Some(2), true, &mut out);
+                (n, out)
+            });
+            for tick in 0..50 {
+                p.publish(Clock {
+                    tick,
+                    ..Default::default()
+                })
+                .unwrap();
+                std::thread::sleep(Duration::from_millis(5));
+                if echo.is_finished() {
+                    break;
+                }
+            }
+            let (n, o) = echo.join().unwrap();
+            out = o;
+            n.unwrap()
+        });
+        assert_eq!(printed, 2);
+        let lines: Vec<serde_json::Value> = String::from_utf8(out)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[0]["topic"], topics::CLOCK.name);
+    }
+}

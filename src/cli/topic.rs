@@ -1,0 +1,135 @@
+//! `flatflow topic list | echo | hz` (crate `flatflow-topictools`): listening only.
+
+use super::service::{zenoh_on_one_thread, BusArgs, TransportArg};
+use anyhow::{bail, Result};
+use clap::Subcommand;
+use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions};
+use flatflow_bus_zenoh::ZenohBus;
+use flatflow_topictools as tools;
+use std::io::Write;
+use std::time::Duration;
+
+/// `flatflow topic ...`.
+#[derive(Debug, Subcommand)]
+pub enum TopicCommand {
+    /// The recorded topics: type, producer, consumers (from the registry).
+    List {
+        /// JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Print a topic's messages as they arrive, decoded with its schema.
+    Echo {
+        /// Topic, e.g. /plant/clock.
+        topic: String,
+        /// Stop after this many messages.
+        #[arg(long)]
+        count: Option<u64>,
+        /// One JSON object per line.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        bus: BusArgs,
+    },
+    /// A topic's rate, per window (the first window starts with the first message).
+    Hz {
+        /// Topic, e.g. /plant/measurement.
+        topic: String,
+        /// Window length, s.
+        #[arg(long, default_value_t = 1.0)]
+        window: f64,
+        /// Windows to measure.
+        #[arg(long, default_value_t = 5)]
+        windows: u64,
+        /// One JSON object per window.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        bus: BusArgs,
+    },
+}
+
+/// Runs `$body` with `$b` bound to the bus the arguments describe (a listener: no token, no
+/// publisher; over TLS with the logger's identity, which may subscribe to every topic).
+macro_rules! with_bus {
+    ($args:expr, |$b:ident| $body:expr) => {
+        match $args.transport {
+            TransportArg::Iceoryx2 => {
+                let $b = IceoryxBus::with_options(IceoryxOptions {
+                    namespace: $args.namespace.clone(),
+                    ..Default::default()
+                })?;
+                $body
+            }
+            TransportArg::Zenoh => {
+                zenoh_on_one_thread($args.tls.is_some(), false);
+                let $b = ZenohBus::open(&$args.zenoh("logger")?)?;
+                $body
+            }
+            TransportArg::Inproc => bail!("the topic tools listen on iceoryx2 or zenoh"),
+        }
+    };
+}
+
+/// Runs a topic tool.
+pub fn main(c: TopicCommand) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    match c {
+        TopicCommand::List { json: true } => {
+            println!("{}", serde_json::to_string_pretty(&tools::list())?);
+        }
+        TopicCommand::List { json: false } => {
+            println!(
+                "{:<26} {:<36} {:<24} consumers",
+                "topic", "type", "producer"
+            );
+            for r in tools::list() {
+                println!(
+                    "{:<26} {:<36} {:<24} {}",
+                    r.name,
+                    r.type_name,
+                    r.producer,
+                    r.consumers.join(", ")
+                );
+            }
+        }
+        TopicCommand::Echo {
+            topic,
+            count,
+            json,
+            bus,
+        } => {
+            with_bus!(bus, |b| tools::echo(&b, &topic, count, json, &mut out))?;
+        }
+        TopicCommand::Hz {
+            topic,
+            window,
+            windows,
+            json,
+            bus,
+        } => {
+            if !(window.is_finite() && (0.01..=3600.0).contains(&window)) {
+                bail!("--window must be between 0.01 and 3600 s, not {window}");
+            }
+            let w = Duration::from_secs_f64(window);
+            let print = |r: &tools::Rate| -> Result<(), tools::ToolError> {
+                let mut o = std::io::stdout().lock();
+                match json {
+                    true => writeln!(
+                        o,
+                        "{}",
+                        serde_json::json!({ "topic": topic, "messages": r.messages, "window_s": r.window_s, "hz": r.hz })
+                    )?,
+                    false => writeln!(
+                        o,
+                        "{topic}: {:.2} Hz ({} messages in {:.3} s)",
+                        r.hz, r.messages, r.window_s
+                    )?,
+                }
+                Ok(())
+            };
+            with_bus!(bus, |b| tools::hz(&b, &topic, w, windows, print))?;
+        }
+    }
+    Ok(())
+}

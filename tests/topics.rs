@@ -1,0 +1,128 @@
+//! `flatflow topic list | echo | hz` against running flights over iceoryx2 and zenoh. The
+//! tools only listen: a lock-step flight with `echo` attached gives the in-process bag.
+
+mod common;
+
+use common::*;
+use flatflow::pipeline::run_inproc;
+use flatflow_core::config::ControllerKind;
+use flatflow_service::ServiceOptions;
+use std::process::{Command, Stdio};
+
+const EXE: &str = env!("CARGO_BIN_EXE_flatflow");
+
+fn tool(p: &Processes, args: &[&str]) -> std::process::Child {
+    Command::new(EXE)
+        .arg("topic")
+        .args(args)
+        .args(["--transport", p.transport, "--namespace", &p.ns])
+        .args(p.connect())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the tool starts")
+}
+
+/// Waits for the tool's "listening to" line on stderr: its subscriber exists.
+fn listening(c: &mut std::process::Child) {
+    use std::io::BufRead;
+    let mut line = String::new();
+    let mut err = std::io::BufReader::new(c.stderr.take().unwrap());
+    while !line.starts_with("listening to") {
+        line.clear();
+        assert!(
+            err.read_line(&mut line).unwrap() > 0,
+            "the tool ended before listening"
+        );
+    }
+    std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
+}
+
+#[test]
+fn list_is_the_registry() {
+    let out = run_ok(EXE, &["topic", "list", "--json"]);
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&out).unwrap();
+    assert_eq!(rows.len(), flatflow_msgs::topics::ALL.len());
+    assert!(rows
+        .iter()
+        .any(|r| r["name"] == "/controller/command" && r["producer"] == "controller"));
+}
+
+#[test]
+fn echo_prints_a_lock_step_flight_and_leaves_its_bag_unchanged() {
+    let dir = tmp();
+    let cfg = short_config(ControllerKind::Fmpc, false, 1);
+    let config = dir.path().join("run.toml");
+    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let inproc = dir.path().join("inproc.mcap");
+    run_inproc(&cfg, &inproc, ServiceOptions::default()).unwrap();
+    for transport in ["iceoryx2", "zenoh"] {
+        let bag = dir.path().join(format!("{transport}.mcap"));
+        let p = Processes::new(transport, config.clone(), "topics", false);
+        let mut logger_args = p.endpoint_args("--listen");
+        logger_args.extend(["--bag", bag.to_str().unwrap()]);
+        let mut children = vec![p.start("logger", &logger_args)];
+        let mut echo = tool(&p, &["echo", "/plant/clock", "--count", "5", "--json"]);
+        listening(&mut echo);
+        for name in ["estimator", "reference", "shaper", "controller", "plant"] {
+            children.push(p.start(name, &p.connect()));
+        }
+        wait_all_ok(children);
+        let out = echo.wait_with_output().unwrap();
+        assert!(out.status.success(), "{transport}: echo failed");
+        let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).expect("one JSON object per line"))
+            .collect();
+        assert_eq!(lines.len(), 5, "{transport}");
+        for l in &lines {
+            assert_eq!(l["topic"], "/plant/clock");
+            assert!(l["message"]["tick"].is_u64(), "{l}");
+        }
+        assert_same_bags(
+            &inproc,
+            &bag,
+            &format!("{transport} flight with echo attached"),
+        );
+    }
+}
+
+#[test]
+fn hz_measures_a_real_time_topic() {
+    let dir = tmp();
+    let cfg = short_config(ControllerKind::Pd, false, 1);
+    let config = dir.path().join("run.toml");
+    std::fs::write(&config, cfg.to_toml()).unwrap();
+    for transport in ["iceoryx2", "zenoh"] {
+        let bag = dir.path().join(format!("{transport}.mcap"));
+        let p = Processes::new(transport, config.clone(), "hz", true);
+        let mut logger_args = p.endpoint_args("--listen");
+        logger_args.extend(["--bag", bag.to_str().unwrap()]);
+        let mut children = vec![p.start("logger", &logger_args)];
+        let hz = tool(
+            &p,
+            &["hz", "/plant/measurement", "--windows", "2", "--json"],
+        );
+        for name in ["estimator", "reference", "shaper", "controller", "plant"] {
+            children.push(p.start(name, &p.connect()));
+        }
+        let out = hz.wait_with_output().unwrap();
+        wait_all_ok(children);
+        assert!(out.status.success(), "{transport}: hz failed");
+        let rates: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str(l).unwrap())
+            .collect();
+        assert_eq!(rates.len(), 2, "{transport}");
+        // 100 measurements per simulated second at real-time speed; counted, loosely bounded.
+        for r in &rates {
+            let n = r["messages"].as_u64().unwrap();
+            assert!(
+                (50..=150).contains(&n),
+                "{transport}: {n} measurements in a 1 s window"
+            );
+        }
+    }
+}
