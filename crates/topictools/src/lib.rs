@@ -71,8 +71,8 @@ pub fn to_json(topic: &str, bytes: &[u8]) -> Result<serde_json::Value, ToolError
     }
 }
 
-/// One line for a person: `topic  field=value ...` (arrays of numbers compact, NUL-padded
-/// names as text).
+/// One line for a person: `topic  field=value ...`, fields in alphabetical order, arrays of
+/// more than 8 items as their length.
 pub fn human(topic: &str, v: &serde_json::Value) -> String {
     let mut line = topic.to_string();
     if let Some(map) = v.as_object() {
@@ -200,7 +200,7 @@ mod tests {
         assert_eq!(v["tick"], 7);
         assert_eq!(
             human(topics::CLOCK.name, &v),
-            "/plant/clock  header={seq=0 stamp_ns=0}  tick=7  phase=1"
+            "/plant/clock  header={seq=0 stamp_ns=0}  phase=1  tick=7"
         );
         assert!(to_json(topics::CLOCK.name, &[1, 2]).unwrap()["malformed"].is_string());
         assert!(matches!(
