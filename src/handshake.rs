@@ -127,7 +127,7 @@ impl Greeter {
                     ..Hello::from(name)
                 };
                 if let Err(e) = publ.publish(hello) {
-                    tracing::warn!("{name}: hello failed: {e}");
+                    tracing::warn!("{name}: hello failed: {:#}", anyhow::Error::from(e));
                     return;
                 }
                 // Until the next period, or at once when someone new was heard.

@@ -73,8 +73,13 @@ fn realtime_table(runs: &[&RunMetrics]) -> String {
             t.measured_ticks,
             t.failsafe_ticks
         );
-        for (_, h) in &t.hops {
-            let _ = write!(md, " {:.3} / {:.3} / {:.3} |", h.p50_ms, h.p99_ms, h.max_ms);
+        for hop in crate::HOPS {
+            match t.hops.iter().find(|(name, _)| name == hop) {
+                Some((_, h)) => {
+                    let _ = write!(md, " {:.3} / {:.3} / {:.3} |", h.p50_ms, h.p99_ms, h.max_ms);
+                }
+                None => md += " – |", // no tick had its own command applied within it
+            }
         }
         md += "\n";
     }

@@ -288,8 +288,8 @@ mod tests {
             ..Default::default()
         };
         let err = options.to_config().expect_err("not an endpoint");
-        // zenoh's own error is kept as the source, and shown after what was being done.
+        // zenoh's own error is kept as the source (an error chain prints it once).
         let source = std::error::Error::source(&err).expect("zenoh's error as the source");
-        assert!(err.to_string().ends_with(&source.to_string()), "{err}");
+        assert!(!err.to_string().contains(&source.to_string()), "{err}");
     }
 }

@@ -19,7 +19,7 @@ use std::time::Duration;
 #[derive(Debug, thiserror::Error)]
 pub enum BusError {
     /// The backend failed.
-    #[error("{backend} bus: {what}{}", caused_by(.source))]
+    #[error("{backend} bus: {what}")]
     Backend {
         /// Backend name.
         backend: &'static str,
@@ -37,11 +37,6 @@ pub enum BusError {
         /// Decoder error.
         source: MsgError,
     },
-}
-
-/// ": <source>" for a backend error that has one.
-fn caused_by(source: &Option<Box<dyn std::error::Error + Send + Sync>>) -> String {
-    source.as_ref().map_or(String::new(), |s| format!(": {s}"))
 }
 
 impl BusError {
@@ -94,7 +89,8 @@ pub trait Subscriber<M: Message>: Send {
     fn try_recv(&mut self) -> Result<Option<M>, BusError> {
         self.recv_timeout(Duration::ZERO)
     }
-    /// Messages received and dropped because they were malformed.
+    /// Messages received and dropped because they were malformed (a checked subscriber adds
+    /// the implausible ones).
     fn rejected(&self) -> u64;
 }
 

@@ -4,6 +4,7 @@
 use crate::features::{INPUT_DIM, OUTPUT_DIM};
 use crate::InferError;
 use std::path::Path;
+use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
 /// An ONNX shaper network loaded with tract, shapes checked: `[batch, 12] -> [batch, 6]`.
@@ -46,9 +47,9 @@ impl OnnxNet {
         Self::from_bytes(&bytes, path)
     }
 
-    /// [`OnnxNet::load`] of a model already read (`origin` names it in errors). Tensors of
-    /// the graph (initializers, node attributes) stored outside the model (ONNX external
-    /// data) are refused: a model file must not make the shaper read other files.
+    /// [`OnnxNet::load`] of a model already read (`origin` names it in errors). A tensor
+    /// anywhere in the model stored outside it (ONNX external data) is refused: a model file
+    /// must not make the shaper read other files.
     pub fn from_bytes(bytes: &[u8], origin: &Path) -> Result<Self, InferError> {
         let path = origin;
         let err = onnx_err(path);
@@ -144,17 +145,48 @@ impl OnnxNet {
     }
 }
 
-/// The name of a tensor of the top-level graph whose data lives in another file, if any.
-fn external_tensor(proto: &tract_onnx::pb::ModelProto) -> Option<String> {
-    let external = tract_onnx::pb::tensor_proto::DataLocation::External as i32;
-    let graph = proto.graph.as_ref()?;
-    let attributes = graph.node.iter().flat_map(|n| &n.attribute);
-    graph
-        .initializer
+/// The name of a tensor anywhere in the model (initializers, sparse ones, node attributes,
+/// subgraphs, functions) whose data lives in another file, if any.
+fn external_tensor(proto: &pb::ModelProto) -> Option<String> {
+    let in_functions = proto.functions.iter().flat_map(|f| &f.node);
+    proto
+        .graph
+        .as_ref()
+        .and_then(external_in_graph)
+        .or_else(|| in_functions.into_iter().find_map(external_in_node))
+}
+
+fn external_in_graph(g: &pb::GraphProto) -> Option<String> {
+    let sparse = g.sparse_initializer.iter().flat_map(sparse_parts);
+    g.initializer
         .iter()
-        .chain(attributes.filter_map(|a| a.t.as_ref()))
-        .find(|t| t.data_location == Some(external))
-        .map(|t| t.name.clone())
+        .chain(sparse)
+        .find_map(external_name)
+        .or_else(|| g.node.iter().find_map(external_in_node))
+}
+
+fn external_in_node(n: &pb::NodeProto) -> Option<String> {
+    n.attribute.iter().find_map(|a| {
+        let sparse = a
+            .sparse_tensor
+            .iter()
+            .chain(&a.sparse_tensors)
+            .flat_map(sparse_parts);
+        a.t.iter()
+            .chain(&a.tensors)
+            .chain(sparse)
+            .find_map(external_name)
+            .or_else(|| a.g.iter().chain(&a.graphs).find_map(external_in_graph))
+    })
+}
+
+fn sparse_parts(s: &pb::SparseTensorProto) -> impl Iterator<Item = &pb::TensorProto> {
+    s.values.iter().chain(&s.indices)
+}
+
+fn external_name(t: &pb::TensorProto) -> Option<String> {
+    let external = pb::tensor_proto::DataLocation::External as i32;
+    (t.data_location == Some(external)).then(|| t.name.clone())
 }
 
 /// tract's code generation without its declutter pass (`into_optimized` runs both): for

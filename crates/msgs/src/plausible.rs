@@ -156,8 +156,13 @@ impl Plausible for ReferenceWindow {
             let rule = format!("windows of this run are spaced {} s", run.window_dt_s);
             return Some(implausible("dt_s", self.dt_s, rule));
         }
-        // The reference answers a clock with the next tick's window: up to tick `ticks`.
-        tick_stamp(run, self.tick, self.header.stamp_ns, run.ticks)
+        // Windows go out one tick ahead, but never past the flight's last running tick.
+        tick_stamp(
+            run,
+            self.tick,
+            self.header.stamp_ns,
+            run.ticks.saturating_sub(1),
+        )
     }
 }
 
@@ -227,33 +232,42 @@ impl Plausible for Hello {
 /// Below this, a sequence number lower than the last one means its publisher restarted
 /// (a restarted service counts from 0 again; the first few may be lost in real time).
 pub const RESTART_SEQ: u64 = 16;
-/// This many increasing sequence numbers in a row, all below the last accepted one, are a
-/// restarted publisher too (its first ones were lost), or a forged high one is overtaken.
+/// A sequence number more than this far ahead of the last accepted one is a jump no
+/// publisher makes (10 s of 100 Hz messages lost): refused, so that one forged high number
+/// cannot make the publisher's next messages look old.
+pub const MAX_JUMP: u64 = 1000;
+/// This many increasing refused sequence numbers in a row are believed: a restarted
+/// publisher whose first ones were lost, or one back after a longer gap.
 pub const RESTART_RUN: u32 = 3;
 
-/// Sequence numbers of one publisher only go up (checked on topics with one producer).
+/// Sequence numbers of one publisher go up by at most [`MAX_JUMP`] (checked on topics with one
+/// producer).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct SeqGuard {
     last: Option<u64>,
     /// The latest refused seq and how many increasing ones were refused in a row.
-    behind: Option<(u64, u32)>,
+    refused: Option<(u64, u32)>,
 }
 
 impl SeqGuard {
     /// Accepts `seq` (and remembers it) or says why not.
     pub fn admit(&mut self, seq: u64) -> Result<(), Implausible> {
-        if let Some(last) = self.last.filter(|&l| seq <= l && seq >= RESTART_SEQ) {
-            let run = match self.behind {
-                Some((prev, n)) if seq > prev => n + 1,
-                _ => 1,
-            };
-            if run < RESTART_RUN {
-                self.behind = Some((seq, run));
-                return Err(implausible("header.seq", seq, format!("not after {last}")));
+        if let Some(last) = self.last {
+            let next = seq > last && seq - last <= MAX_JUMP;
+            if !next && seq >= RESTART_SEQ {
+                let run = match self.refused {
+                    Some((prev, n)) if seq > prev => n + 1,
+                    _ => 1,
+                };
+                if run < RESTART_RUN {
+                    self.refused = Some((seq, run));
+                    let rule = format!("not within {MAX_JUMP} after {last}");
+                    return Err(implausible("header.seq", seq, rule));
+                }
             }
         }
         self.last = Some(seq);
-        self.behind = None;
+        self.refused = None;
         Ok(())
     }
 }
@@ -339,13 +353,19 @@ mod tests {
     #[test]
     fn windows_commands_and_samples_must_match_the_run() {
         let mut w = ReferenceWindow {
-            header: SeqStamp::at(5_000_000_000),
-            tick: 50,
+            header: SeqStamp::at(4_900_000_000),
+            tick: 49,
             dt_s: 0.1,
             len: 21,
             ..Default::default()
         };
         assert_eq!(w.contradicts(&RUN), None);
+        let after_the_last = ReferenceWindow {
+            header: SeqStamp::at(5_000_000_000),
+            tick: 50,
+            ..w
+        };
+        assert_eq!(after_the_last.contradicts(&RUN).unwrap().field, "tick");
         w.len = 20;
         assert_eq!(w.contradicts(&RUN).unwrap().field, "len");
         w.len = 21;
@@ -398,13 +418,18 @@ mod tests {
         assert!(g.admit(30).is_err(), "backwards");
         assert!(g.admit(3).is_ok(), "a restart counts from 0");
         assert!(g.admit(4).is_ok());
-        // A forged high seq is overtaken after RESTART_RUN increasing genuine ones.
+        // One forged high seq is refused and does not make the genuine ones look old.
         let mut g = SeqGuard::default();
-        assert!(g.admit(1 << 60).is_ok());
-        assert!(g.admit(100).is_err());
-        assert!(g.admit(101).is_err());
+        assert!(g.admit(100).is_ok());
+        assert!(g.admit(1 << 60).is_err(), "a jump");
+        assert!(g.admit(101).is_ok());
         assert!(g.admit(102).is_ok());
-        assert!(g.admit(103).is_ok());
+        // A publisher back after a gap longer than MAX_JUMP: believed from its third.
+        let far = 102 + MAX_JUMP + 500;
+        assert!(g.admit(far).is_err());
+        assert!(g.admit(far + 1).is_err());
+        assert!(g.admit(far + 2).is_ok());
+        assert!(g.admit(far + 3).is_ok());
     }
 
     #[test]

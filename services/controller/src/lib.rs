@@ -264,7 +264,6 @@ impl<B: Bus> ControllerService<B> {
             // Later ones show as fallback_count in /controller/diagnostics.
             tracing::warn!(tick, ?failure, "FMPC fell back");
         }
-        debug_assert_eq!(flatflow_service::tick_ns(tick, self.rate_hz), stamp);
         let mut command = input_to_msg(&out.input, tick, stamp, out.mode);
         if self.opts.realtime.is_some() {
             command.flat_published_wall_ns = flat.published_wall_ns;

@@ -25,6 +25,13 @@ struct Commands {
     pending: bool,
 }
 
+/// The tick being flown, and whether its clock is out (before, its command was not asked for).
+#[derive(Debug, Clone, Copy)]
+struct Asked {
+    tick: u64,
+    clock_out: bool,
+}
+
 /// Wall-clock instants (Unix ns) of one tick's way from measurement to applied command.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 struct Hops {
@@ -66,8 +73,12 @@ impl<B: Bus> Plant<B> {
             for j in 0..self.meas_per_tick {
                 let stamp = index * self.meas_ns;
                 for s in 0..self.steps_per_meas {
-                    let late =
-                        self.receive_until(&mut cmds, wall(stamp + s * step_ns), tick, &mut hops)?;
+                    let deadline = wall(stamp + s * step_ns);
+                    let asked = Asked {
+                        tick,
+                        clock_out: (j, s) != (0, 0),
+                    };
+                    let late = self.receive_until(&mut cmds, deadline, asked, &mut hops)?;
                     if s == 0 {
                         if j == 0 {
                             // Taken before publishing: a fast subscriber hears it at once.
@@ -105,7 +116,7 @@ impl<B: Bus> Plant<B> {
         &mut self,
         cmds: &mut Commands,
         deadline: Instant,
-        tick: u64,
+        asked: Asked,
         hops: &mut Hops,
     ) -> Result<Duration, ServiceError> {
         let late = Instant::now().saturating_duration_since(deadline);
@@ -122,10 +133,11 @@ impl<B: Bus> Plant<B> {
             };
             let received = wall_ns();
             // Only an announced tick, and never older than the newest taken.
-            if c.tick <= tick && cmds.newest.is_none_or(|(t, _)| c.tick >= t) {
+            let announced = c.tick < asked.tick || (c.tick == asked.tick && asked.clock_out);
+            if announced && cmds.newest.is_none_or(|(t, _)| c.tick >= t) {
                 cmds.newest = Some((c.tick, input_from_msg(&c)));
                 cmds.pending = true;
-                if c.tick == tick {
+                if c.tick == asked.tick {
                     hops.flat_published = c.flat_published_wall_ns;
                     hops.command_published = c.published_wall_ns;
                     hops.received = received;

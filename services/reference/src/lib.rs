@@ -120,11 +120,12 @@ impl<B: Bus> ReferenceService<B> {
         // Never backwards: a stale or repeated clock publishes nothing twice.
         self.next = Some(from.max(last + 1));
         for k in from..=last {
-            // The clock's own stamp for its tick; the plant's tick stamps for the others.
-            let stamp = if k == c.tick {
-                c.header.stamp_ns
-            } else {
-                tick_ns(k, 1.0 / self.dt)
+            // The plant's stamps: the clock's, plus whole tick periods of the run (the plant
+            // stamps tick k at k x measurement period x measurements per tick).
+            let stamp = match self.opts.run {
+                Some(run) => c.header.stamp_ns + (k - c.tick) * run.tick_ns,
+                None if k == c.tick => c.header.stamp_ns,
+                None => tick_ns(k, 1.0 / self.dt),
             };
             let w = self.window(k, stamp);
             self.ref_pub.publish(w)?;
