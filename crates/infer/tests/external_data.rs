@@ -25,8 +25,6 @@ fn the_committed_model_loads_and_one_with_external_data_is_refused() {
         key: "location".into(),
         value: "../../../etc/passwd".into(),
     }];
-    let err = OnnxNet::from_bytes(&proto.encode_to_vec(), path)
-        .err()
-        .expect("external data is refused");
+    let err = OnnxNet::from_bytes(&proto.encode_to_vec(), path).expect_err("refused");
     assert!(err.to_string().contains("external data"), "{err}");
 }
