@@ -3,7 +3,7 @@
 use crate::{BagError, METADATA_NAME};
 use flatflow_msgs::viz::RosMessage;
 use flatflow_msgs::{decode, decode_any, Message, MsgError, Topic};
-use mcap::records::{self, ChunkHeader, Record};
+use mcap::records::{self, op, ChunkHeader, Record};
 use mcap::{McapError, McapResult};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -124,6 +124,17 @@ impl Bag {
     }
 }
 
+/// The records a bag reads at the top level of the file, and inside a chunk.
+const AT_TOP: [u8; 6] = [
+    op::SCHEMA,
+    op::CHANNEL,
+    op::MESSAGE,
+    op::CHUNK,
+    op::METADATA,
+    op::DATA_END,
+];
+const IN_CHUNK: [u8; 3] = [op::SCHEMA, op::CHANNEL, op::MESSAGE];
+
 /// The largest decompressed chunk a bag may hold (ours are 1 MiB; other writers' are of
 /// the same order).
 const MAX_CHUNK_BYTES: u64 = 256 << 20;
@@ -140,17 +151,31 @@ struct Loader {
 }
 
 impl Loader {
-    /// Reads every record of the file; `Ok(true)` when it ends early. Chunks are read only
-    /// when complete, so a cut loses the last partial chunk and nothing before it.
+    /// Reads every record of the file; `Ok(true)` when it ends early (no footer, or a last
+    /// record cut short). The records are walked here, each length checked against what is
+    /// left, and only the kinds a bag needs go to mcap's parser (its attachment parser
+    /// panicked on a short record: found by fuzzing, target `bag`).
     fn load(&mut self, bytes: &[u8]) -> McapResult<bool> {
-        for record in mcap::read::LinearReader::new(bytes)? {
-            match record {
-                Ok(record) => self.on_record(record)?,
-                Err(err) if is_cut(&err, bytes.len()) => return Ok(true),
-                Err(err) => return Err(err),
+        let mut rest = bytes.strip_prefix(mcap::MAGIC).ok_or(McapError::BadMagic)?;
+        loop {
+            let Some((op, body, after)) = split_record(rest) else {
+                return Ok(true);
+            };
+            if op == op::FOOTER {
+                return Ok(false);
             }
+            self.parse(op, body, &AT_TOP)?;
+            rest = after;
         }
-        Ok(false)
+    }
+
+    /// Parses one record if it is of a kind `read` lists; skips the others (indexes,
+    /// statistics, attachments: the bag is read front to back).
+    fn parse(&mut self, op: u8, body: &[u8], read: &[u8]) -> McapResult<()> {
+        match read.contains(&op) {
+            true => self.on_record(mcap::read::parse_record(op, body)?),
+            false => Ok(()),
+        }
     }
 
     fn on_record(&mut self, record: Record<'_>) -> McapResult<()> {
@@ -204,17 +229,9 @@ impl Loader {
         }
         let mut rest = &records[..];
         while !rest.is_empty() {
-            let (op, len) = match rest {
-                [op, l @ ..] if l.len() >= 8 => {
-                    (*op, u64::from_le_bytes(l[..8].try_into().unwrap()))
-                }
-                _ => return Err(McapError::UnexpectedEoc),
-            };
-            let body = &rest[9..];
-            let len = usize::try_from(len).ok().filter(|&n| n <= body.len());
-            let len = len.ok_or(McapError::UnexpectedEoc)?;
-            self.on_record(mcap::read::parse_record(op, &body[..len])?)?;
-            rest = &body[len..];
+            let (op, body, after) = split_record(rest).ok_or(McapError::UnexpectedEoc)?;
+            self.parse(op, body, &IN_CHUNK)?;
+            rest = after;
         }
         Ok(())
     }
@@ -254,12 +271,12 @@ impl Loader {
     }
 }
 
-/// Whether a read error means the file ends early: the reader ran out of bytes, or a record
-/// claims more bytes than the file has (a chunk still being written has a placeholder length).
-fn is_cut(err: &McapError, file_len: usize) -> bool {
-    match err {
-        McapError::UnexpectedEof => true,
-        McapError::RecordTooLarge { len, .. } => *len > file_len as u64,
-        _ => false,
-    }
+/// The next record of `bytes`: (opcode, body, what follows); `None` when `bytes` ends
+/// before the record does.
+fn split_record(bytes: &[u8]) -> Option<(u8, &[u8], &[u8])> {
+    let (&op, rest) = bytes.split_first()?;
+    let len = u64::from_le_bytes(rest.get(..8)?.try_into().ok()?);
+    let rest = &rest[8..];
+    let len = usize::try_from(len).ok().filter(|&n| n <= rest.len())?;
+    Some((op, &rest[..len], &rest[len..]))
 }

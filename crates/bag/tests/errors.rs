@@ -144,3 +144,19 @@ fn forged_lengths_are_corrupt_bags_not_panics() {
         }
     }
 }
+
+/// Regression (cargo fuzz, target `bag`, the fuzzer's input): an attachment record too short
+/// for its own header made mcap's record parser index past its end and panic. Bags have no
+/// attachments: the reader skips records it does not read, so this file opens, empty and cut.
+#[test]
+fn a_short_attachment_record_is_skipped_not_a_panic() {
+    let path = format!(
+        "{}/tests/fuzz/short-attachment.mcap",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    match Bag::open(std::path::Path::new(&path)) {
+        Ok(bag) => assert!(bag.truncated && bag.messages.is_empty(), "{bag:?}"),
+        Err(BagError::Corrupt { .. }) => {}
+        Err(other) => panic!("expected a cut bag or Corrupt, got {other:?}"),
+    }
+}
