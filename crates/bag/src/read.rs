@@ -162,7 +162,12 @@ impl Loader {
                 return Ok(true);
             };
             if op == op::FOOTER {
-                return Ok(false);
+                // Then the closing magic: a file cut inside it is cut.
+                return match after {
+                    a if a.starts_with(mcap::MAGIC) => Ok(false),
+                    a if mcap::MAGIC.starts_with(a) => Ok(true),
+                    _ => Err(McapError::BadMagic),
+                };
             }
             self.parse(op, body, &AT_TOP)?;
             rest = after;
