@@ -56,6 +56,12 @@ impl OnnxNet {
         // Decode the bytes once: the protobuf gives the metadata and the model.
         let onnx = tract_onnx::onnx();
         let proto = onnx.proto_model_for_read(&mut &bytes[..]).map_err(&err)?;
+        if let Some(name) = dangling_name(&proto) {
+            return Err(InferError::Model {
+                path: path.to_owned(),
+                reason: format!("{name:?} is used but no input, initializer or node makes it"),
+            });
+        }
         if let Some(name) = external_tensor(&proto) {
             return Err(InferError::Model {
                 path: path.to_owned(),
@@ -64,8 +70,19 @@ impl OnnxNet {
                 ),
             });
         }
-        let model = onnx.model_for_proto_model(&proto).map_err(&err)?;
-        let typed = model.clone().into_typed().map_err(&err)?;
+        // tract indexes maps by name and has panicked on inputs it did not expect (found by
+        // fuzzing, target `model`): a panic in its analysis is a bad model, not a crash.
+        let analysed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let model = onnx.model_for_proto_model(&proto)?;
+            let typed = model.clone().into_typed()?;
+            TractResult::Ok((model, typed))
+        }));
+        let (model, typed) = analysed
+            .map_err(|_| InferError::Model {
+                path: path.to_owned(),
+                reason: "tract panicked analysing the model".into(),
+            })?
+            .map_err(&err)?;
         check_io(&typed).map_err(|reason| InferError::Model {
             path: path.to_owned(),
             reason,
@@ -143,6 +160,31 @@ impl OnnxNet {
             })
             .collect())
     }
+}
+
+/// A name the top-level graph uses (a node's input, a graph output) that no graph input,
+/// initializer or node output makes (tract panicked on one: found by fuzzing).
+fn dangling_name(proto: &pb::ModelProto) -> Option<String> {
+    let g = proto.graph.as_ref()?;
+    let made: std::collections::HashSet<&str> = g
+        .input
+        .iter()
+        .map(|i| i.name.as_str())
+        .chain(g.initializer.iter().map(|t| t.name.as_str()))
+        .chain(
+            g.node
+                .iter()
+                .flat_map(|n| n.output.iter().map(String::as_str)),
+        )
+        .collect();
+    let used = g
+        .node
+        .iter()
+        .flat_map(|n| n.input.iter().map(String::as_str));
+    used.filter(|n| !n.is_empty())
+        .chain(g.output.iter().map(|o| o.name.as_str()))
+        .find(|n| !made.contains(n))
+        .map(str::to_owned)
 }
 
 /// The name of a tensor anywhere in the model (initializers, sparse ones, node attributes,
