@@ -152,17 +152,22 @@ fn implausible(topic: &str, r: &mut Rng, run: &RunFacts) -> Vec<u8> {
     bytes
 }
 
-/// Whether a fresh receiver of `topic` would believe `bytes` (a forgery must not be).
-fn believed(topic: &str, bytes: &[u8], run: &RunFacts) -> bool {
-    struct Check<'a>(&'a [u8], RunFacts);
+/// What `checker` says of `bytes` on `topic`: decoded and believed, or why not.
+fn verdict(topic: &str, bytes: &[u8], checker: &mut Checker) -> Result<(), String> {
+    struct Check<'a>(&'a [u8], &'a mut Checker);
     impl topics::Visit for Check<'_> {
-        type Out = bool;
-        fn visit<M: Message>(self, t: Topic<M>) -> bool {
-            let mut checker = Checker::new(t.name, Some(self.1));
-            msg::decode::<M>(self.0).is_ok_and(|m| checker.check(&m).is_ok())
+        type Out = Result<(), String>;
+        fn visit<M: Message>(self, _: Topic<M>) -> Self::Out {
+            let m = msg::decode::<M>(self.0).map_err(|e| e.to_string())?;
+            self.1.check(&m).map_err(|e| e.to_string())
         }
     }
-    topics::visit(topic, Check(bytes, *run)).expect("a pipeline topic")
+    topics::visit(topic, Check(bytes, checker)).expect("a pipeline topic")
+}
+
+/// Whether a fresh receiver of `topic` would believe `bytes` (a forgery must not be).
+fn believed(topic: &str, bytes: &[u8], run: &RunFacts) -> bool {
+    verdict(topic, bytes, &mut Checker::new(topic, Some(*run))).is_ok()
 }
 
 /// Sprays every recorded topic until `stop`: per round and topic one random payload of
@@ -213,9 +218,7 @@ fn fly(dir: &Path, cfg: &RunConfig, flooded: bool) -> (PathBuf, u64) {
     let p = Processes::new("zenoh", config, tag, true);
     let stop = Arc::new(AtomicBool::new(false));
     let mut flooder = None;
-    let mut logger_args = p.endpoint_args("--listen");
-    logger_args.extend(["--bag", bag.to_str().unwrap()]);
-    let mut children = vec![p.start("logger", &logger_args)];
+    let mut children = vec![p.start_logger(&bag)];
     if flooded {
         // From before the handshake to after the end: the start-up is flooded too.
         let bus = ZenohBus::open(&ZenohOptions {
@@ -229,9 +232,7 @@ fn fly(dir: &Path, cfg: &RunConfig, flooded: bool) -> (PathBuf, u64) {
         let (run, stop) = (facts(cfg), stop.clone());
         flooder = Some(std::thread::spawn(move || flood(bus, run, stop)));
     }
-    for name in ["estimator", "reference", "shaper", "controller", "plant"] {
-        children.push(p.start(name, &p.connect()));
-    }
+    children.extend(p.start_services(&AFTER_LOGGER));
     wait_all_ok(children);
     stop.store(true, Ordering::SeqCst);
     let sent = flooder.map_or(0, |f| f.join().expect("flooder"));
@@ -269,15 +270,7 @@ fn a_flooded_real_time_flight_believes_nothing_implausible_and_flies_as_well() {
         let checker = checkers
             .entry(info.name)
             .or_insert_with(|| Checker::new(info.name, Some(run)));
-        struct Check<'a>(&'a [u8], &'a mut Checker);
-        impl topics::Visit for Check<'_> {
-            type Out = Result<(), String>;
-            fn visit<M: Message>(self, _: Topic<M>) -> Self::Out {
-                let m = msg::decode::<M>(self.0).map_err(|e| e.to_string())?;
-                self.1.check(&m).map_err(|e| e.to_string())
-            }
-        }
-        let verdict = topics::visit(info.name, Check(&m.data, checker)).unwrap();
+        let verdict = verdict(info.name, &m.data, checker);
         assert_eq!(
             verdict,
             Ok(()),

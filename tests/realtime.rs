@@ -40,13 +40,8 @@ fn killed_controller_then_restarted(transport: &'static str) {
     std::fs::write(&config, cfg.to_toml()).unwrap();
     let bag = dir.path().join("rt.mcap");
     let s = Processes::new(transport, config, "rt", true);
-    let mut logger_args = s.endpoint_args("--listen");
-    logger_args.extend(["--bag", bag.to_str().unwrap()]);
-    let mut logger = s.start("logger", &logger_args);
-    let mut others: Vec<Child> = ["estimator", "reference", "shaper"]
-        .iter()
-        .map(|n| s.start(n, &s.connect()))
-        .collect();
+    let mut logger = s.start_logger(&bag);
+    let mut others: Vec<Child> = s.start_services(&["estimator", "reference", "shaper"]);
     let mut controller = s.start("controller", &s.connect());
     let mut plant = s.start("plant", &s.connect());
     std::thread::sleep(Duration::from_millis(2500));
@@ -164,13 +159,9 @@ fn a_command_is_applied_from_the_physics_step_after_it_arrives() {
     let bag = dir.path().join("delay.mcap");
     let p = Processes::new("zenoh", config, "delay", true);
     let delay = Duration::from_millis(4);
-    let mut logger_args = p.endpoint_args("--listen");
-    logger_args.extend(["--bag", bag.to_str().unwrap()]);
-    let mut children = vec![p.start("logger", &logger_args)];
+    let mut children = vec![p.start_logger(&bag)];
     let controller = delayed_controller(&p, delay);
-    for name in ["estimator", "reference", "shaper", "plant"] {
-        children.push(p.start(name, &p.connect()));
-    }
+    children.extend(p.start_services(&["estimator", "reference", "shaper", "plant"]));
     wait_all_ok(children);
     assert!(controller.join().unwrap() > 0);
 

@@ -59,14 +59,10 @@ fn echo_prints_a_lock_step_flight_and_leaves_its_bag_unchanged() {
     for transport in ["iceoryx2", "zenoh"] {
         let bag = dir.path().join(format!("{transport}.mcap"));
         let p = Processes::new(transport, config.clone(), "topics", false);
-        let mut logger_args = p.endpoint_args("--listen");
-        logger_args.extend(["--bag", bag.to_str().unwrap()]);
-        let mut children = vec![p.start("logger", &logger_args)];
+        let mut children = vec![p.start_logger(&bag)];
         let mut echo = tool(&p, &["echo", "/plant/clock", "--count", "5", "--json"]);
         listening(&mut echo);
-        for name in ["estimator", "reference", "shaper", "controller", "plant"] {
-            children.push(p.start(name, &p.connect()));
-        }
+        children.extend(p.start_services(&AFTER_LOGGER));
         wait_all_ok(children);
         let out = echo.wait_with_output().unwrap();
         assert!(out.status.success(), "{transport}: echo failed");
@@ -97,16 +93,12 @@ fn hz_measures_a_real_time_topic() {
     for transport in ["iceoryx2", "zenoh"] {
         let bag = dir.path().join(format!("{transport}.mcap"));
         let p = Processes::new(transport, config.clone(), "hz", true);
-        let mut logger_args = p.endpoint_args("--listen");
-        logger_args.extend(["--bag", bag.to_str().unwrap()]);
-        let mut children = vec![p.start("logger", &logger_args)];
+        let mut children = vec![p.start_logger(&bag)];
         let hz = tool(
             &p,
             &["hz", "/plant/measurement", "--windows", "2", "--json"],
         );
-        for name in ["estimator", "reference", "shaper", "controller", "plant"] {
-            children.push(p.start(name, &p.connect()));
-        }
+        children.extend(p.start_services(&AFTER_LOGGER));
         let out = hz.wait_with_output().unwrap();
         wait_all_ok(children);
         assert!(out.status.success(), "{transport}: hz failed");

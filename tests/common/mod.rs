@@ -160,17 +160,25 @@ impl Processes {
         }
     }
 
-    /// Starts every service, the logger (recording to `bag`) first and the plant last.
-    pub fn start_all(&self, bag: &std::path::Path) -> Vec<std::process::Child> {
-        let mut logger_args = self.endpoint_args("--listen");
-        logger_args.extend(["--bag", bag.to_str().expect("UTF-8 path")]);
-        let mut all = vec![self.start("logger", &logger_args)];
-        for name in ["estimator", "reference", "shaper", "controller", "plant"] {
-            all.push(self.start(name, &self.connect()));
-        }
-        all
+    /// Starts the logger recording to `bag` (on zenoh it listens: start it first).
+    pub fn start_logger(&self, bag: &std::path::Path) -> std::process::Child {
+        let mut args = self.endpoint_args("--listen");
+        args.extend(["--bag", bag.to_str().expect("UTF-8 path")]);
+        self.start("logger", &args)
+    }
+
+    /// Starts `names` in order, each connected to the logger (end with the plant: its clock
+    /// starts the run).
+    pub fn start_services(&self, names: &[&str]) -> Vec<std::process::Child> {
+        names
+            .iter()
+            .map(|n| self.start(n, &self.connect()))
+            .collect()
     }
 }
+
+/// Every service but the logger, in start order (the plant last).
+pub const AFTER_LOGGER: [&str; 5] = ["estimator", "reference", "shaper", "controller", "plant"];
 
 /// Waits for every child; panics unless each exited successfully.
 pub fn wait_all_ok(children: Vec<std::process::Child>) {
