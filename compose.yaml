@@ -10,6 +10,8 @@
 #   FLATFLOW_TRAJECTORY=1|2|3     FLATFLOW_SEED=N                     FLATFLOW_REALTIME=true
 #   FLATFLOW_TRANSPORT=zenoh|iceoryx2 (iceoryx2: zero copy between the containers of one host)
 #   FLATFLOW_BAG=name (without .mcap)
+#   Live view: `docker compose --profile live up` adds `viewer`, a Foxglove server on
+#   FLATFLOW_FOXGLOVE_PORT (default 8765), best with FLATFLOW_REALTIME=true.
 #
 # Layout: two networks, as on a real vehicle. `vehicle` holds what flies (plant, estimator),
 # `ground` the rest; the zenoh router (`flatflow router`) is the only container on both, and
@@ -72,6 +74,7 @@ services:
       - certs-shaper:/certs/shaper
       - certs-controller:/certs/controller
       - certs-plant:/certs/plant
+      - certs-viewer:/certs/viewer
     command: ["certs", "/certs"]
 
   router:
@@ -139,6 +142,20 @@ services:
     command: ["service", "plant", "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
               "--config", "/setup/run.toml"]
 
+  # The Foxglove live view (`flatflow view`), only with `--profile live`: open
+  # ws://localhost:${FLATFLOW_FOXGLOVE_PORT:-8765} in Foxglove. A listener with the viewer's
+  # identity (it may subscribe to every topic, publish nothing); it is not part of the
+  # start-up handshake, so it may miss the first ticks, and it serves FLATFLOW_LINGER s
+  # (default 30) after the flight before it exits.
+  viewer:
+    <<: *service
+    profiles: [live]
+    ports: ["${FLATFLOW_FOXGLOVE_PORT:-8765}:8765"]
+    volumes: ["setup:/setup:ro", "iceoryx2:/tmp/iceoryx2", "certs-viewer:/certs/viewer:ro"]
+    command: ["view", "--foxglove", "0.0.0.0:8765", "--linger", "${FLATFLOW_LINGER:-30}",
+              "--mode", "client", "--connect", "tls/router:7447", "--tls", "/certs",
+              "--config", "/setup/run.toml"]
+
   report:
     image: flatflow:latest
     build: .
@@ -164,3 +181,4 @@ volumes:
   certs-shaper:
   certs-controller:
   certs-plant:
+  certs-viewer:

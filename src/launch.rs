@@ -52,12 +52,36 @@ struct Running {
     stderr: PathBuf,
 }
 
+/// Where a listener finds a launched flight's bus.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FlightBus {
+    /// iceoryx2 or zenoh.
+    pub transport: Transport,
+    /// The run's namespace.
+    pub namespace: String,
+    /// zenoh: the endpoint the logger listens on (a listener connects to it).
+    pub zenoh_endpoint: Option<String>,
+}
+
 /// Runs one flight with every service in its own process.
 pub fn run_processes(
     cfg: &RunConfig,
     bag: &Path,
     o: &LaunchOptions,
     interrupted: Arc<AtomicBool>,
+) -> Result<LaunchSummary> {
+    run_processes_watched(cfg, bag, o, interrupted, |_| Ok(()))
+}
+
+/// [`run_processes`], calling `attach` with the flight's bus before the plant can start (on
+/// iceoryx2 before any service, on zenoh once the logger listens): a listener attached
+/// there hears the flight from its first tick.
+pub fn run_processes_watched(
+    cfg: &RunConfig,
+    bag: &Path,
+    o: &LaunchOptions,
+    interrupted: Arc<AtomicBool>,
+    attach: impl FnOnce(&FlightBus) -> Result<()>,
 ) -> Result<LaunchSummary> {
     if o.transport == Transport::Inproc {
         bail!("run_processes needs iceoryx2 or zenoh");
@@ -91,7 +115,15 @@ pub fn run_processes(
             0
         };
         let (first, rest) = ServiceKind::ALL.split_at(split);
-        for group in [first, rest] {
+        let mut attach = Some(attach);
+        for (i, group) in [first, rest].into_iter().enumerate() {
+            if let Some(attach) = attach.take_if(|_| i == 1) {
+                attach(&FlightBus {
+                    transport: o.transport,
+                    namespace: namespace.clone(),
+                    zenoh_endpoint: (o.transport == Transport::Zenoh).then(|| logger_endpoint(port)),
+                })?;
+            }
             let start = children.len();
             for &kind in group {
                 let args = child_args(kind, &config, bag, o, &namespace, port);
@@ -126,6 +158,11 @@ fn free_port() -> Result<u16> {
     Ok(l.local_addr()?.port())
 }
 
+/// Where the logger of a zenoh flight listens.
+fn logger_endpoint(port: u16) -> String {
+    format!("tcp/127.0.0.1:{port}")
+}
+
 fn child_args(
     kind: ServiceKind,
     config: &Path,
@@ -158,7 +195,7 @@ fn child_args(
     if o.transport == Transport::Zenoh {
         // The logger starts first and listens; the others connect to it and find each other
         // through gossip: no multicast needed.
-        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let endpoint = logger_endpoint(port);
         a.extend([
             if kind == ServiceKind::Logger {
                 "--listen"

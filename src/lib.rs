@@ -1,6 +1,6 @@
 //! flatflow: the pieces behind the `flatflow` command — building run configurations from the
 //! committed config files, building the services of the registry, the in-process pipeline,
-//! service processes and their launcher, replay and resim.
+//! service processes and their launcher, replay and resim, and a live watcher beside a flight.
 #![deny(missing_docs)]
 
 pub mod dynamic;
@@ -11,3 +11,4 @@ pub mod process;
 pub mod resim;
 pub mod services;
 pub mod setup;
+pub mod watching;

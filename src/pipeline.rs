@@ -49,8 +49,20 @@ pub fn bag_metadata(cfg: &RunConfig, transport: &str) -> BTreeMap<String, String
 
 /// Runs one flight in-process and records it to `bag`.
 pub fn run_inproc(cfg: &RunConfig, bag: &Path, opts: ServiceOptions) -> Result<RunSummary> {
+    run_inproc_watched(cfg, bag, opts, |_| Ok(()))
+}
+
+/// [`run_inproc`], calling `attach` with the bus before any service runs (a listener
+/// attached there hears the whole flight).
+pub fn run_inproc_watched(
+    cfg: &RunConfig,
+    bag: &Path,
+    opts: ServiceOptions,
+    attach: impl FnOnce(&InProcBus) -> Result<()>,
+) -> Result<RunSummary> {
     cfg.validate()?;
     let bus = InProcBus::new();
+    attach(&bus)?;
     // Every endpoint exists before any thread starts: nobody misses the first message.
     let logger = services::logger(&bus, cfg, bag)?;
     let plant = services::build(&bus, ServiceKind::Plant, cfg, opts)?;

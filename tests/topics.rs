@@ -1,4 +1,4 @@
-//! `flatflow topic list | echo | hz` against running flights over iceoryx2 and zenoh. The
+//! `flatflow topic list | echo | hz | delay` against running flights over iceoryx2 and zenoh. The
 //! tools only listen: a lock-step flight with `echo` attached gives the in-process bag.
 
 mod common;
@@ -84,8 +84,15 @@ fn echo_prints_a_lock_step_flight_and_leaves_its_bag_unchanged() {
     }
 }
 
+fn json_lines(out: std::process::Output, what: &str) -> Vec<serde_json::Value> {
+    assert!(out.status.success(), "{what} failed");
+    (String::from_utf8(out.stdout).unwrap().lines())
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 #[test]
-fn hz_measures_a_real_time_topic() {
+fn hz_and_delay_measure_real_time_topics() {
     let dir = tmp();
     let cfg = short_config(ControllerKind::Pd, false, 1);
     let config = dir.path().join("run.toml");
@@ -98,16 +105,25 @@ fn hz_measures_a_real_time_topic() {
             &p,
             &["hz", "/plant/measurement", "--windows", "2", "--json"],
         );
+        let delay = tool(
+            &p,
+            &["delay", "/controller/command", "--windows", "2", "--json"],
+        );
         children.extend(p.start_services(&AFTER_LOGGER));
-        let out = hz.wait_with_output().unwrap();
+        let rates = json_lines(hz.wait_with_output().unwrap(), "hz");
+        let delays = json_lines(delay.wait_with_output().unwrap(), "delay");
         wait_all_ok(children);
-        assert!(out.status.success(), "{transport}: hz failed");
-        let rates: Vec<serde_json::Value> = String::from_utf8(out.stdout)
-            .unwrap()
-            .lines()
-            .map(|l| serde_json::from_str(l).unwrap())
-            .collect();
         assert_eq!(rates.len(), 2, "{transport}");
+        assert_eq!(delays.len(), 2, "{transport}");
+        // 10 commands per simulated second, each stamped by the controller when published:
+        // counted, and their age on arrival is a real, non-negative duration.
+        for d in delays.iter().map(|d| &d["delay"]) {
+            let n = d["messages"].as_u64().unwrap();
+            assert!((5..=15).contains(&n), "{transport}: {n} commands in 1 s: {d}");
+            assert_eq!(d["unstamped"], 0, "{transport}: real time stamps every command");
+            let (min, mean, max) = (d["min_ms"].as_f64().unwrap(), d["mean_ms"].as_f64().unwrap(), d["max_ms"].as_f64().unwrap());
+            assert!(0.0 <= min && min <= mean && mean <= max, "{transport}: {d}");
+        }
         // 100 measurements per simulated second at real-time speed; counted, loosely bounded.
         for r in &rates {
             let n = r["messages"].as_u64().unwrap();

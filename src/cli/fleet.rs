@@ -2,7 +2,8 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use flatflow_fleet::{fly, FleetOptions, FleetReport};
+use flatflow_fleet::{fly_watched, FleetOptions, FleetReport, LiveStatus};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 /// Arguments of `flatflow fleet`.
@@ -13,7 +14,7 @@ pub struct FleetArgs {
     /// Where the bags go (vehicle-<i>.mcap).
     #[arg(long, default_value = "bags/fleet")]
     pub out: PathBuf,
-    /// Print the report as JSON.
+    /// Print the report as JSON (and no live status line).
     #[arg(long)]
     pub json: bool,
     /// Arguments of `flatflow run` for every vehicle, after `--` (e.g. `-- --realtime
@@ -30,13 +31,40 @@ pub fn main(a: FleetArgs) -> Result<()> {
         run_args: a.run,
         out_dir: a.out,
     };
-    let report = fly(&options)?;
+    let tty = std::io::stderr().is_terminal();
+    let mut calls = 0u64;
+    let report = fly_watched(&options, |live| {
+        calls += 1;
+        // One updated line on a terminal, a line every 5 s elsewhere; none with --json.
+        if !a.json && live.iter().any(Option::is_some) && (tty || calls % 10 == 0) {
+            let line = status_line(live);
+            match tty {
+                true => eprint!("\r\x1b[K{line}"),
+                false => eprintln!("{line}"),
+            }
+        }
+    })?;
+    if tty && !a.json {
+        eprintln!();
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print(&report);
     }
     Ok(())
+}
+
+/// Per vehicle: tick, failsafe ticks, latency p99 so far (from its `run --status-json`).
+fn status_line(live: &LiveStatus) -> String {
+    let one = |(i, s): (usize, &Option<serde_json::Value>)| match s {
+        None => format!("#{} -", i + 1),
+        Some(s) => {
+            let p99 = s["latency_p99_ms"].as_f64().map_or("-".into(), |v| format!("{v:.2}"));
+            format!("#{} tick {} failsafe {} p99 {p99} ms", i + 1, s["tick"], s["failsafe_ticks"])
+        }
+    };
+    live.iter().enumerate().map(one).collect::<Vec<_>>().join(" | ")
 }
 
 fn print(r: &FleetReport) {

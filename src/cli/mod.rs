@@ -15,6 +15,7 @@ mod study;
 mod topic;
 mod train;
 mod trajectory;
+mod view;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -55,12 +56,14 @@ enum Command {
     Acl(secure::AclArgs),
     /// Print the run configuration `run` would use (the file `service --config` reads).
     Config(run::ConfigArgs),
-    /// Topic tools like `ros2 topic`: list, echo, hz (listening only).
+    /// Topic tools like `ros2 topic`: list, echo, hz, delay (listening only).
     #[command(subcommand)]
     Topic(topic::TopicCommand),
     /// Several vehicles at once, each its own pipeline and bag, and their summary.
     Fleet(fleet::FleetArgs),
-    /// Republish a bag's topics over iceoryx2 or zenoh.
+    /// A Foxglove live view of a running flight (listening only).
+    View(view::ViewArgs),
+    /// Republish a bag's topics over iceoryx2 or zenoh (and to a Foxglove live view).
     Replay(replay::ReplayArgs),
     /// Re-run one service on a bag's recorded inputs and compare its outputs.
     Resim(resim::ResimArgs),
@@ -103,6 +106,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Fleet(a) => fleet::main(a),
         Command::Topic(c) => topic::main(c),
         Command::Replay(a) => replay::main(a),
+        Command::View(a) => view::main(a),
         Command::Resim(a) => resim::main(a),
         Command::Study(a) => study::main(a),
     }

@@ -9,8 +9,12 @@ use flatflow_bag::Bag;
 use flatflow_bus::Bus;
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_bus_zenoh::ZenohBus;
-use flatflow_msgs::{decode, topics, Report};
+use flatflow_bus::inproc::InProcBus;
+use flatflow_liveview::{FoxgloveView, Watch};
+use flatflow_msgs::{decode, derived, topics, Report};
+use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// Republishes a bag's recorded topics over a transport.
@@ -38,6 +42,13 @@ pub struct ReplayArgs {
     /// Wait this long after creating the publishers, for subscribers to attach, ms.
     #[arg(long, default_value_t = 500)]
     pub startup_ms: u64,
+    /// Also serve the bag's channels (derived ones included) as a Foxglove live view on this
+    /// address; with `--transport inproc`, only there.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub foxglove: Option<SocketAddr>,
+    /// With --foxglove: start playing once a Foxglove client has subscribed to a channel.
+    #[arg(long, requires = "foxglove")]
+    pub wait_viewer: bool,
 }
 
 /// Replays the bag.
@@ -55,23 +66,40 @@ pub fn main(a: ReplayArgs) -> Result<()> {
     }
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
     super::service::zenoh_on_one_thread(a.bus.tls.is_some(), false);
-    let n = match Transport::from(a.bus.transport) {
-        Transport::Iceoryx2 => play(&IceoryxBus::new(&a.bus.namespace)?, &bag, &a)?,
-        Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, &bag, &a)?,
-        Transport::Inproc => {
-            bail!("replay needs a transport other processes can hear: iceoryx2 or zenoh")
+    let mut watch = match a.foxglove {
+        None => None,
+        Some(addr) => {
+            let view = FoxgloveView::start(addr)?;
+            eprintln!("Foxglove live view: ws://{}:{}", addr.ip(), view.port());
+            Some(Watch::new(Some(view), None))
         }
     };
+    let w = watch.as_mut();
+    let n = match Transport::from(a.bus.transport) {
+        Transport::Iceoryx2 => play(&IceoryxBus::new(&a.bus.namespace)?, &bag, &a, w)?,
+        Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, &bag, &a, w)?,
+        Transport::Inproc if a.foxglove.is_some() => play(&InProcBus::new(), &bag, &a, w)?,
+        Transport::Inproc => {
+            bail!("replay needs a transport other processes can hear (iceoryx2, zenoh) or --foxglove")
+        }
+    };
+    if let Some((_, Some(view))) = watch.map(Watch::finish) {
+        eprintln!("Foxglove live view: {} messages sent", view.logged());
+        view.stop();
+    }
     eprintln!("replayed {n} messages from {}", a.bag.display());
     Ok(())
 }
 
-fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs) -> Result<usize> {
+fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs, mut view: Option<&mut Watch>) -> Result<usize> {
     let mut pubs = TopicPublishers::new(bus)?;
     std::thread::sleep(Duration::from_millis(a.startup_ms));
-    let wanted = |t: &str| {
-        topics::info(t).is_some() && (a.topics.is_empty() || a.topics.iter().any(|w| w == t))
-    };
+    if let Some(w) = view.as_deref() {
+        wait_viewer(w, a.wait_viewer)?;
+    }
+    let derived = |t: &str| view.is_some() && derived::CHANNELS.iter().any(|c| c.topic == t);
+    let chosen = |t: &str| a.topics.is_empty() || a.topics.iter().any(|w| w == t);
+    let wanted = |t: &str| (topics::info(t).is_some() || derived(t)) && chosen(t);
     let reported_by_wanted = |m: &flatflow_bag::RawMessage| {
         m.topic != topics::REPORT.name
             || a.reports_from.is_empty()
@@ -96,7 +124,28 @@ fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs) -> Result<usize> {
                 std::thread::sleep(wait);
             }
         }
-        pubs.publish(&m.topic, &m.data)?;
+        if let Some(w) = view.as_deref_mut() {
+            w.replay(&m.topic, m.log_time_ns, &m.data);
+        }
+        if topics::info(&m.topic).is_some() {
+            pubs.publish(&m.topic, &m.data)?;
+        }
     }
     Ok(msgs.len())
+}
+
+/// With `wait`, blocks until a Foxglove client subscribed to a channel (or an interrupt).
+fn wait_viewer(w: &Watch, wait: bool) -> Result<()> {
+    let Some(view) = w.view().filter(|_| wait) else {
+        return Ok(());
+    };
+    eprintln!("waiting for a Foxglove client to subscribe");
+    let stop = super::interrupt_flag()?;
+    while view.subscriptions() == 0 {
+        if stop.load(Ordering::SeqCst) {
+            bail!("interrupted while waiting for a Foxglove client");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
 }

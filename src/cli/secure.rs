@@ -2,7 +2,6 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use flatflow_msgs::graph::services;
 use std::path::PathBuf;
 
 /// Host names every router certificate carries: compose's service name and the loopback.
@@ -20,14 +19,16 @@ pub struct CertsArgs {
     pub router_host: Vec<String>,
 }
 
-/// Makes a CA and the identities of every service and the router.
+/// Makes a CA and the identities of every service, the viewer and the router.
 pub fn certs(a: CertsArgs) -> Result<()> {
     let hosts: Vec<&str> = ROUTER_HOSTS
         .iter()
         .copied()
         .chain(a.router_host.iter().map(String::as_str))
         .collect();
-    let mut names: Vec<(&str, &[&str])> = services().iter().map(|s| (s.name, &[][..])).collect();
+    let mut names: Vec<(&str, &[&str])> = (flatflow_secure::identity_names().into_iter())
+        .map(|name| (name, &[][..]))
+        .collect();
     names.push(("router", &hosts));
     let ids = flatflow_secure::make_identities(&a.dir, &names)
         .with_context(|| format!("making identities in {}", a.dir.display()))?;

@@ -1,4 +1,4 @@
-//! `flatflow topic list | echo | hz` (crate `flatflow-topictools`): listening only.
+//! `flatflow topic list | echo | hz | delay` (crate `flatflow-topictools`): listening only.
 
 use super::service::{zenoh_on_one_thread, BusArgs, TransportArg};
 use anyhow::{bail, Result};
@@ -47,10 +47,36 @@ pub enum TopicCommand {
         #[command(flatten)]
         bus: BusArgs,
     },
+    /// How old a topic's messages are when they arrive (wall clock, from their publish time;
+    /// real-time flights; /estimator/flat_state and /controller/command).
+    Delay {
+        /// Topic, e.g. /controller/command.
+        topic: String,
+        /// Window length, s.
+        #[arg(long, default_value_t = 1.0)]
+        window: f64,
+        /// Windows to measure.
+        #[arg(long, default_value_t = 5)]
+        windows: u64,
+        /// One JSON object per window.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        bus: BusArgs,
+    },
+}
+
+/// Checks a `--window` value.
+fn window_of(window: f64) -> Result<Duration> {
+    if !(window.is_finite() && (0.01..=3600.0).contains(&window)) {
+        bail!("--window must be between 0.01 and 3600 s, not {window}");
+    }
+    Ok(Duration::from_secs_f64(window))
 }
 
 /// Runs `$body` with `$b` bound to the bus the arguments describe (a listener: no token, no
-/// publisher; over TLS with the logger's identity, which may subscribe to every topic).
+/// publisher; over TLS with the viewer's identity, which may subscribe to every topic and
+/// publish nothing).
 macro_rules! with_bus {
     ($args:expr, |$b:ident| $body:expr) => {
         match $args.transport {
@@ -63,7 +89,7 @@ macro_rules! with_bus {
             }
             TransportArg::Zenoh => {
                 zenoh_on_one_thread($args.tls.is_some(), false);
-                let $b = ZenohBus::open(&$args.zenoh("logger")?)?;
+                let $b = ZenohBus::open(&$args.zenoh(flatflow_secure::VIEWER)?)?;
                 $body
             }
             TransportArg::Inproc => bail!("the topic tools listen on iceoryx2 or zenoh"),
@@ -108,10 +134,7 @@ pub fn main(c: TopicCommand) -> Result<()> {
             json,
             bus,
         } => {
-            if !(window.is_finite() && (0.01..=3600.0).contains(&window)) {
-                bail!("--window must be between 0.01 and 3600 s, not {window}");
-            }
-            let w = Duration::from_secs_f64(window);
+            let w = window_of(window)?;
             let print = |r: &tools::Rate| -> Result<(), tools::ToolError> {
                 let mut o = std::io::stdout().lock();
                 match json {
@@ -129,6 +152,28 @@ pub fn main(c: TopicCommand) -> Result<()> {
                 Ok(())
             };
             with_bus!(bus, |b| tools::hz(&b, &topic, w, windows, print))?;
+        }
+        TopicCommand::Delay {
+            topic,
+            window,
+            windows,
+            json,
+            bus,
+        } => {
+            let w = window_of(window)?;
+            let print = |d: &tools::Delay| -> Result<(), tools::ToolError> {
+                let mut o = std::io::stdout().lock();
+                match json {
+                    true => writeln!(o, "{}", serde_json::json!({ "topic": topic, "delay": d }))?,
+                    false => writeln!(
+                        o,
+                        "{topic}: mean {:.3} ms, min {:.3} ms, max {:.3} ms ({} messages, {} without a publish time)",
+                        d.mean_ms, d.min_ms, d.max_ms, d.messages, d.unstamped
+                    )?,
+                }
+                Ok(())
+            };
+            with_bus!(bus, |b| tools::delay(&b, &topic, w, windows, print))?;
         }
     }
     Ok(())

@@ -1,6 +1,8 @@
 //! Helpers shared by the end-to-end tests.
 #![allow(dead_code)]
 
+pub mod foxglove;
+
 use flatflow::setup::{build, RunChoice};
 use flatflow_core::config::{ControllerKind, RunConfig};
 use std::path::PathBuf;

@@ -76,6 +76,27 @@ fn compose_up_alone_flies_the_in_process_flight_on_two_networks() {
 }
 
 #[test]
+fn the_viewer_serves_a_live_compose_flight_to_foxglove() {
+    let Some(engine) = engine() else { return };
+    let python = common::foxglove::python();
+    let p = Project::new(engine, "live");
+    let port = free_port();
+    let port_var = port.to_string();
+    let vars = [
+        ("FLATFLOW_REALTIME", "true"),
+        ("FLATFLOW_FOXGLOVE_PORT", &port_var),
+        ("FLATFLOW_BAG", "live"),
+    ];
+    let up = p.run(&vars, &["--profile", "live", "up", "-d", "plant", "viewer"]);
+    assert!(up.ok, "compose up -d failed:\n{}", up.text);
+    let received = common::foxglove::received(common::foxglove::probe(&python, port));
+    // The logger finishes its bag on SIGTERM: what the viewer sent must be in it.
+    let stop = p.run(&vars, &["--profile", "live", "stop"]);
+    assert!(stop.ok, "compose stop failed:\n{}", stop.text);
+    common::foxglove::check_against_bag(&received, &p.bag("live"), "compose viewer");
+}
+
+#[test]
 fn one_variable_swaps_the_controller() {
     let Some(engine) = engine() else { return };
     let p = Project::new(engine, "pd");

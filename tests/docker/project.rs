@@ -249,7 +249,11 @@ impl Drop for Project {
     fn drop(&mut self) {
         let files = ["compose.yaml", "compose.replay.yaml"];
         let out = self
-            .compose_files(&files, &[], &["down", "-v", "--remove-orphans", "-t", "1"])
+            .compose_files(
+                &files,
+                &[],
+                &["--profile", "live", "down", "-v", "--remove-orphans", "-t", "1"],
+            )
             .output();
         if !out.is_ok_and(|o| o.status.success()) {
             eprintln!("warning: `compose down` failed for project {}", self.name);

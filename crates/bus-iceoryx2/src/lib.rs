@@ -170,6 +170,12 @@ impl IceoryxBus {
 
     /// A bus with these options; removes the resources of dead nodes first.
     pub fn with_options(options: IceoryxOptions) -> Result<Self, BusError> {
+        // iceoryx2 warns on every start that it runs on its defaults (we configure it in
+        // code, not by file): errors only, unless IOX2_LOG_LEVEL says otherwise.
+        static LOG_LEVEL: std::sync::Once = std::sync::Once::new();
+        LOG_LEVEL.call_once(|| {
+            iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error)
+        });
         let root = format!("flatflow/{}", options.namespace);
         service_name(&root)?;
         let node = NodeBuilder::new()

@@ -8,8 +8,12 @@
 #![deny(missing_docs)]
 
 use serde::Serialize;
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 /// Why a fleet could not fly.
 #[derive(Debug, thiserror::Error)]
@@ -104,11 +108,29 @@ pub struct FleetReport {
 }
 
 /// Arguments the fleet sets per vehicle.
-const RESERVED: [&str; 3] = ["--bag", "--report", "--json"];
+const RESERVED: [&str; 4] = ["--bag", "--report", "--json", STATUS_FLAG];
+
+/// What a real-time vehicle's `flatflow run` is given to print its live status, as lines
+/// [`STATUS_PREFIX`] + JSON on stderr.
+pub const STATUS_FLAG: &str = "--status-json";
+/// How such a line starts.
+pub const STATUS_PREFIX: &str = "status ";
+
+/// The newest live status of each vehicle (index - 1), as its JSON; `None` before its first.
+pub type LiveStatus = [Option<serde_json::Value>];
 
 /// Flies the fleet: starts every vehicle's `flatflow run` at once, waits for all, reads
 /// their summaries.
 pub fn fly(o: &FleetOptions) -> Result<FleetReport, FleetError> {
+    fly_watched(o, |_| {})
+}
+
+/// [`fly`], calling `status` with the vehicles' live status twice a second while they fly
+/// (real-time flights report one; lock-step ones do not).
+pub fn fly_watched(
+    o: &FleetOptions,
+    mut status: impl FnMut(&LiveStatus),
+) -> Result<FleetReport, FleetError> {
     if o.vehicles == 0 {
         return Err(FleetError::Empty);
     }
@@ -123,23 +145,41 @@ pub fn fly(o: &FleetOptions) -> Result<FleetReport, FleetError> {
         path: o.out_dir.clone(),
         source,
     })?;
-    let children: Vec<(usize, Child)> = (1..=o.vehicles)
-        .map(|i| Ok((i, start(o, i)?)))
+    let live = Arc::new(Mutex::new(vec![None; o.vehicles]));
+    let mut children: Vec<Running> = (1..=o.vehicles)
+        .map(|i| start(o, i, &live))
         .collect::<Result<_, FleetError>>()?;
+    while children.iter_mut().any(|r| matches!(r.child.try_wait(), Ok(None))) {
+        std::thread::sleep(Duration::from_millis(500));
+        status(&live.lock().unwrap_or_else(|e| e.into_inner()));
+    }
     let vehicles = children
         .into_iter()
-        .map(|(i, c)| finish(i, c, &bag_of(&o.out_dir, i)))
+        .map(|r| finish(r, &o.out_dir))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(report(vehicles))
+}
+
+/// A vehicle's `flatflow run` and the thread reading its stderr.
+struct Running {
+    index: usize,
+    child: Child,
+    /// Returns the end of its stderr (status lines aside).
+    stderr: JoinHandle<Vec<String>>,
 }
 
 fn bag_of(dir: &Path, i: usize) -> PathBuf {
     dir.join(format!("vehicle-{i}.mcap"))
 }
 
-fn start(o: &FleetOptions, i: usize) -> Result<Child, FleetError> {
+fn start(
+    o: &FleetOptions,
+    i: usize,
+    live: &Arc<Mutex<Vec<Option<serde_json::Value>>>>,
+) -> Result<Running, FleetError> {
     let bag = bag_of(&o.out_dir, i);
-    Command::new(&o.exe)
+    let realtime = o.run_args.iter().any(|a| a == "--realtime");
+    let mut child = Command::new(&o.exe)
         .arg("run")
         .args(&o.run_args)
         .arg("--bag")
@@ -147,6 +187,7 @@ fn start(o: &FleetOptions, i: usize) -> Result<Child, FleetError> {
         .arg("--report")
         .arg(o.out_dir.join(format!("vehicle-{i}-report")))
         .arg("--json")
+        .args(realtime.then_some(STATUS_FLAG))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -154,25 +195,55 @@ fn start(o: &FleetOptions, i: usize) -> Result<Child, FleetError> {
             vehicle: i,
             exe: o.exe.clone(),
             source,
-        })
+        })?;
+    let stderr = child.stderr.take().expect("stderr is piped");
+    let live = live.clone();
+    let stderr = std::thread::spawn(move || read_stderr(stderr, &live, i - 1));
+    Ok(Running {
+        index: i,
+        child,
+        stderr,
+    })
 }
 
-fn finish(i: usize, child: Child, bag: &Path) -> Result<Vehicle, FleetError> {
-    let out = child.wait_with_output().map_err(|e| FleetError::Failed {
+/// Keeps a vehicle's newest status line in `live[slot]`; returns the last 5 other lines.
+fn read_stderr(
+    stderr: impl std::io::Read,
+    live: &Mutex<Vec<Option<serde_json::Value>>>,
+    slot: usize,
+) -> Vec<String> {
+    let mut tail = std::collections::VecDeque::new();
+    for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+        let status = line.strip_prefix(STATUS_PREFIX);
+        match status.and_then(|json| serde_json::from_str(json).ok()) {
+            Some(v) => live.lock().unwrap_or_else(|e| e.into_inner())[slot] = Some(v),
+            None => {
+                tail.push_back(line);
+                if tail.len() > 5 {
+                    tail.pop_front();
+                }
+            }
+        }
+    }
+    tail.into()
+}
+
+fn finish(r: Running, out_dir: &Path) -> Result<Vehicle, FleetError> {
+    let i = r.index;
+    let out = r.child.wait_with_output().map_err(|e| FleetError::Failed {
         vehicle: i,
         status: "not waited for".into(),
         stderr: e.to_string(),
     })?;
+    let tail = r.stderr.join().unwrap_or_default();
     if !out.status.success() {
-        let err = String::from_utf8_lossy(&out.stderr);
-        let tail: Vec<&str> = err.lines().rev().take(5).collect();
         return Err(FleetError::Failed {
             vehicle: i,
             status: out.status.to_string(),
-            stderr: tail.into_iter().rev().collect::<Vec<_>>().join("\n"),
+            stderr: tail.join("\n"),
         });
     }
-    vehicle(i, bag, &out.stdout)
+    vehicle(i, &bag_of(out_dir, i), &out.stdout)
 }
 
 /// A vehicle from its `flatflow run --json` summary.
@@ -240,6 +311,17 @@ mod tests {
             vehicle(3, Path::new("c"), b"not json"),
             Err(FleetError::Summary { vehicle: 3, .. })
         ));
+    }
+
+    #[test]
+    fn status_lines_are_kept_and_the_rest_is_the_tail() {
+        let live = Mutex::new(vec![None, None]);
+        let text = "warning a\nstatus {\"tick\": 3}\nb\nstatus {\"tick\": 4}\nstatus not json\n";
+        let tail = read_stderr(text.as_bytes(), &live, 1);
+        assert_eq!(tail, ["warning a", "b", "status not json"]);
+        let live = live.into_inner().unwrap();
+        assert_eq!(live[0], None);
+        assert_eq!(live[1].as_ref().unwrap()["tick"], 4);
     }
 
     #[test]

@@ -54,7 +54,9 @@ macro_rules! message {
     };
 }
 
+pub mod checked;
 mod codec;
+pub mod derived;
 pub mod graph;
 pub mod plausible;
 mod system;

@@ -12,8 +12,8 @@ pub struct Access {
     pub puts: Vec<String>,
     /// Key expressions it subscribes to.
     pub subscribes: Vec<String>,
-    /// Its liveliness token's key expression.
-    pub token: String,
+    /// Its liveliness token's key expression (none for a listener).
+    pub token: Option<String>,
 }
 
 /// One allow rule, or nothing for an empty list of key expressions (zenoh refuses those).
@@ -31,7 +31,7 @@ fn rule(id: String, messages: &[&str], flow: &str, keys: &[String]) -> Option<(S
 /// and what the router may send out to it (egress).
 fn rules_of(a: &Access) -> Vec<(String, Value)> {
     let s = &a.service;
-    let token = std::slice::from_ref(&a.token);
+    let token: Vec<String> = a.token.iter().cloned().collect();
     [
         // It publishes its topics, and hears who subscribes to them.
         rule(format!("{s}: put"), &["put"], "ingress", &a.puts),
@@ -53,7 +53,7 @@ fn rules_of(a: &Access) -> Vec<(String, Value)> {
             format!("{s}: alive"),
             &["liveliness_token"],
             "ingress",
-            token,
+            &token,
         ),
     ]
     .into_iter()
@@ -92,7 +92,7 @@ mod tests {
             service: service.into(),
             puts: keys(puts),
             subscribes: keys(subscribes),
-            token: format!("ns/alive/{service}"),
+            token: Some(format!("ns/alive/{service}")),
         }
     }
 

@@ -7,7 +7,8 @@
 //! - [`acl`]: the router's zenoh `access_control` block, default deny, one subject per
 //!   service (its certificate's common name), generated from what each service produces and
 //!   consumes; [`pipeline_policy`] reads both from the registry (`flatflow_msgs::graph`),
-//!   so nothing here lists topics.
+//!   so nothing here lists topics; the [`VIEWER`] identity (live view, topic tools) may
+//!   subscribe to every recorded topic and publish nothing.
 //!
 //! An identity is handed out as the zenoh backend's TLS settings (`flatflow_bus_zenoh::ZenohTls`).
 #![deny(missing_docs)]
@@ -18,4 +19,4 @@ mod pipeline;
 
 pub use acl::{policy, Access};
 pub use certs::{find_identity, make_identities, SecureError};
-pub use pipeline::pipeline_policy;
+pub use pipeline::{identity_names, pipeline_policy, VIEWER};

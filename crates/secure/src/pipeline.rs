@@ -1,12 +1,22 @@
 //! The policy of the flatflow pipeline: every service of the registry
 //! (`flatflow_msgs::graph`), with the zenoh key expressions of what it publishes and
-//! subscribes to in one namespace.
+//! subscribes to in one namespace, and the [`VIEWER`], who only listens.
 
 use crate::acl::{policy, Access};
 use flatflow_bus::BusError;
 use flatflow_bus_zenoh::{alive_key, topic_key};
 use flatflow_msgs::graph::services;
 use serde_json::Value;
+
+/// The identity of listeners (live view, topic tools): it may subscribe to every recorded
+/// topic of the registry and publish nothing.
+pub const VIEWER: &str = "viewer";
+
+/// Every identity `flatflow certs` makes besides the router's: the registry's services, then
+/// the [`VIEWER`].
+pub fn identity_names() -> Vec<&'static str> {
+    services().iter().map(|s| s.name).chain([VIEWER]).collect()
+}
 
 /// The router's `access_control` block for the pipeline in `namespace`.
 pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
@@ -23,9 +33,15 @@ pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
                 service: s.name.to_string(),
                 puts: keys(s.publications())?,
                 subscribes: keys(s.subscriptions())?,
-                token: alive_key(namespace, s.name)?,
+                token: Some(alive_key(namespace, s.name)?),
             })
         })
+        .chain(std::iter::once(Ok(Access {
+            service: VIEWER.into(),
+            puts: Vec::new(),
+            subscribes: keys(flatflow_msgs::topics::ALL.to_vec())?,
+            token: None,
+        })))
         .collect::<Result<Vec<_>, BusError>>()?;
     Ok(policy(&accesses))
 }
@@ -33,6 +49,22 @@ pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_viewer_hears_every_topic_and_may_not_publish() {
+        let p = pipeline_policy("lab").unwrap();
+        let rules = p["rules"].as_array().unwrap();
+        let of_viewer: Vec<&str> = (rules.iter())
+            .map(|r| r["id"].as_str().unwrap())
+            .filter(|id| id.starts_with("viewer: "))
+            .collect();
+        assert_eq!(of_viewer, ["viewer: subscribe", "viewer: receive"]);
+        let receive = rules.iter().find(|r| r["id"] == "viewer: receive").unwrap();
+        let keys = receive["key_exprs"].as_array().unwrap();
+        assert_eq!(keys.len(), flatflow_msgs::topics::ALL.len());
+        assert!(keys.contains(&serde_json::json!("flatflow/lab/plant/true_state")));
+        assert_eq!(identity_names().last(), Some(&VIEWER));
+    }
 
     #[test]
     fn only_the_controller_may_command_and_only_the_plant_hears_it() {

@@ -1,5 +1,5 @@
 //! Topic tools, like `ros2 topic`: [`list`] the registry's topics, [`echo`] a topic's messages
-//! decoded with its type, [`hz`] its rate. They only listen: they open subscribers and never
+//! decoded with its type, [`hz`] its rate, [`delay`] its messages' age on arrival. They only listen: they open subscribers and never
 //! publish (no hello, no report), so a flight with them attached is the flight without them.
 #![deny(missing_docs)]
 
@@ -18,6 +18,9 @@ pub enum ToolError {
     /// The bus failed.
     #[error(transparent)]
     Bus(#[from] BusError),
+    /// `delay` on a topic whose type carries no publish time.
+    #[error("{0} carries no publish time: delay needs a type with a `{PUBLISHED_FIELD}` field ({1})")]
+    NoPublishTime(String, String),
     /// Writing the output failed (a closed pipe ends a tool quietly).
     #[error("output: {0}")]
     Output(#[from] std::io::Error),
@@ -177,6 +180,111 @@ pub fn hz<B: Bus>(
     Ok(rates)
 }
 
+/// The field a message's publish time is read from (wall clock, Unix ns; 0 in lock-step).
+pub const PUBLISHED_FIELD: &str = "published_wall_ns";
+
+/// The delay of a topic's messages over one window: arrival wall time minus the message's
+/// own publish time ([`PUBLISHED_FIELD`]), ms.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Delay {
+    /// Messages with a publish time in the window.
+    pub messages: u64,
+    /// Messages without one (0: lock-step).
+    pub unstamped: u64,
+    /// Mean, ms (0 without messages).
+    pub mean_ms: f64,
+    /// Smallest, ms.
+    pub min_ms: f64,
+    /// Largest, ms.
+    pub max_ms: f64,
+}
+
+/// The topics [`delay`] works on: those whose type has a [`PUBLISHED_FIELD`] field.
+pub fn stamped_topics() -> Vec<&'static str> {
+    let field = format!("uint64 {PUBLISHED_FIELD}\n");
+    (topics::ALL.iter())
+        .filter(|t| t.schema.split("=====").next().is_some_and(|own| own.contains(&field)))
+        .map(|t| t.name)
+        .collect()
+}
+
+/// Measures the delay of `topic`'s messages over `windows` windows of `window` each,
+/// calling `report` after each. Clocks of other machines count: the delay is only as good as
+/// their agreement with this one's.
+pub fn delay<B: Bus>(
+    bus: &B,
+    topic: &str,
+    window: Duration,
+    windows: u64,
+    mut report: impl FnMut(&Delay) -> Result<(), ToolError>,
+) -> Result<Vec<Delay>, ToolError> {
+    let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
+    if !stamped_topics().contains(&info.name) {
+        return Err(ToolError::NoPublishTime(topic.into(), stamped_topics().join(", ")));
+    }
+    let mut sub = bus.raw_subscriber(&[info.name])?;
+    listening(info.name);
+    // The first window starts with the first message, as hz's do.
+    let mut first = loop {
+        if let Some(sample) = sub.recv_timeout(Duration::from_millis(200))? {
+            break Some((wall_ns(), sample));
+        }
+    };
+    let mut out = Vec::new();
+    for _ in 0..windows {
+        let start = Instant::now();
+        let mut ages = Ages::default();
+        if let Some((arrived, sample)) = first.take() {
+            ages.take(info.name, &sample.bytes, arrived)?;
+        }
+        while let Some(left) = window.checked_sub(start.elapsed()) {
+            if let Some(sample) = sub.recv_timeout(left)? {
+                ages.take(info.name, &sample.bytes, wall_ns())?;
+            }
+        }
+        let d = ages.delay();
+        report(&d)?;
+        out.push(d);
+    }
+    Ok(out)
+}
+
+/// The ages of one window's messages.
+#[derive(Default)]
+struct Ages {
+    ms: Vec<f64>,
+    unstamped: u64,
+}
+
+impl Ages {
+    fn take(&mut self, topic: &str, bytes: &[u8], arrived_ns: u64) -> Result<(), ToolError> {
+        match to_json(topic, bytes)?[PUBLISHED_FIELD].as_u64() {
+            Some(t) if t > 0 => self.ms.push((arrived_ns as f64 - t as f64) * 1e-6),
+            _ => self.unstamped += 1,
+        }
+        Ok(())
+    }
+
+    fn delay(&self) -> Delay {
+        let n = self.ms.len();
+        let fold = |init: f64, f: fn(f64, f64) -> f64| self.ms.iter().copied().fold(init, f);
+        Delay {
+            messages: n as u64,
+            unstamped: self.unstamped,
+            mean_ms: if n == 0 { 0.0 } else { fold(0.0, |a, b| a + b) / n as f64 },
+            min_ms: if n == 0 { 0.0 } else { fold(f64::INFINITY, f64::min) },
+            max_ms: if n == 0 { 0.0 } else { fold(f64::NEG_INFINITY, f64::max) },
+        }
+    }
+}
+
+/// The wall clock, Unix ns.
+fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,6 +315,17 @@ mod tests {
             to_json("/nope", &[]),
             Err(ToolError::UnknownTopic(_))
         ));
+    }
+
+    #[test]
+    fn delay_works_on_the_types_with_a_publish_time_only() {
+        assert_eq!(
+            stamped_topics(),
+            [topics::FLAT_STATE.name, topics::COMMAND.name]
+        );
+        let bus = InProcBus::new();
+        let e = delay(&bus, topics::CLOCK.name, Duration::from_millis(1), 1, |_| Ok(()));
+        assert!(matches!(e, Err(ToolError::NoPublishTime(..))), "{e:?}");
     }
 
     #[test]

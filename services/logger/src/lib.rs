@@ -6,8 +6,6 @@
 //! what it rejected. The service binary feeds it from an untyped bus subscriber.
 #![deny(missing_docs)]
 
-mod decode;
-mod paths;
 mod recorder;
 mod service;
 

@@ -1,9 +1,8 @@
 //! [`Recorder`]: pipeline messages in, a bag with the Foxglove channels out.
 
-use crate::decode::{decode_for, Decoded, Refused};
-use crate::paths::PathBuilder;
+use flatflow_msgs::checked::{decode_for, Decoded, Refused};
 use flatflow_bag::{BagError, BagWriter, BagWriterOptions};
-use flatflow_msgs::viz::{self, RosMessage};
+use flatflow_msgs::derived::{Derived, Deriver};
 use flatflow_msgs::{topics, Checker, RunFacts};
 use std::collections::BTreeMap;
 use std::fmt::Display;
@@ -32,7 +31,8 @@ pub struct RecorderOptions {
     pub bag: BagWriterOptions,
     /// Spacing of the path samples on the simulated clock. Default 100 ms (10 Hz).
     pub path_sample_period_ns: u64,
-    /// How often each path is republished, whole, on the simulated clock. Default 1 s.
+    /// How often each path is republished (its last [`TRAIL_NS`](flatflow_msgs::derived::TRAIL_NS)),
+    /// on the simulated clock. Default 1 s.
     pub path_publish_period_ns: u64,
 }
 
@@ -40,8 +40,8 @@ impl Default for RecorderOptions {
     fn default() -> Self {
         Self {
             bag: BagWriterOptions::default(),
-            path_sample_period_ns: 100_000_000,
-            path_publish_period_ns: 1_000_000_000,
+            path_sample_period_ns: flatflow_msgs::derived::DEFAULT_SAMPLE_PERIOD_NS,
+            path_publish_period_ns: flatflow_msgs::derived::DEFAULT_PUBLISH_PERIOD_NS,
         }
     }
 }
@@ -124,13 +124,9 @@ pub fn refusals_metadata(stats: &RecorderStats) -> BTreeMap<String, String> {
     out
 }
 
-/// Records pipeline messages to a bag and derives the Foxglove channels from them:
-///
-/// - `/tf` (world -> base_link) from every `/plant/true_state`;
-/// - `/viz/flown_path` from the true states, `/viz/desired_path` from point 0 of each
-///   `/reference/raw` window, `/viz/shaped_path` from point 0 of each `/reference/shaped`
-///   window whose `shaped` flag is 1: decimated and republished whole at the cadence of
-///   [`RecorderOptions`], and once more by [`Recorder::finish`] if they grew since.
+/// Records pipeline messages to a bag with the Foxglove channels derived from them
+/// ([`Deriver`], at the cadence of [`RecorderOptions`]; the last publications by
+/// [`Recorder::finish`]).
 ///
 /// Every message is logged at its header's stamp (simulated time); derived messages at the
 /// stamp of the message they come from. Only messages its per-topic [`Checker`]s believe
@@ -140,9 +136,7 @@ pub struct Recorder {
     run: Option<RunFacts>,
     checkers: BTreeMap<&'static str, Checker>,
     stats: RecorderStats,
-    flown: PathBuilder,
-    desired: PathBuilder,
-    shaped: PathBuilder,
+    viz: Deriver,
 }
 
 impl Recorder {
@@ -153,20 +147,15 @@ impl Recorder {
         options: RecorderOptions,
     ) -> Result<Self, RecorderError> {
         options.validate()?;
-        let paths = || {
-            PathBuilder::new(
-                options.path_sample_period_ns,
-                options.path_publish_period_ns,
-            )
-        };
         Ok(Self {
             bag: BagWriter::create_with(path, metadata, options.bag.clone())?,
             run: None,
             checkers: BTreeMap::new(),
             stats: RecorderStats::default(),
-            flown: paths(),
-            desired: paths(),
-            shaped: paths(),
+            viz: Deriver::new(
+                options.path_sample_period_ns,
+                options.path_publish_period_ns,
+            ),
         })
     }
 
@@ -234,15 +223,8 @@ impl Recorder {
     /// Publishes the paths that grew since their last publication, adds what was refused to
     /// the bag's metadata ([`refusals_metadata`]) and finishes the bag.
     pub fn finish(mut self) -> Result<RecorderStats, RecorderError> {
-        let finals = [
-            (viz::FLOWN_PATH_TOPIC, self.flown.finish()),
-            (viz::DESIRED_PATH_TOPIC, self.desired.finish()),
-            (viz::SHAPED_PATH_TOPIC, self.shaped.finish()),
-        ];
-        for (topic, path) in finals {
-            if let Some(path) = path {
-                self.write_derived(topic, path.header.stamp.as_ns(), &path)?;
-            }
+        for derived in self.viz.finish() {
+            self.write_derived(&derived)?;
         }
         self.bag.add_metadata(&refusals_metadata(&self.stats))?;
         self.bag.finish()?;
@@ -251,44 +233,16 @@ impl Recorder {
 
     /// Writes the channels derived from `decoded`.
     fn derive(&mut self, decoded: &Decoded) -> Result<(), RecorderError> {
-        let stamp_ns = decoded.stamp_ns();
-        let (topic, path) = match decoded {
-            Decoded::TrueState(state) => {
-                self.write_derived(viz::TF_TOPIC, stamp_ns, &viz::tf_from_true_state(state))?;
-                (
-                    viz::FLOWN_PATH_TOPIC,
-                    self.flown.push(stamp_ns, state.pos_m),
-                )
-            }
-            Decoded::RawReference(window) => match window.valid().first() {
-                Some(p) => (
-                    viz::DESIRED_PATH_TOPIC,
-                    self.desired.push(stamp_ns, p.pos_m),
-                ),
-                None => return Ok(()),
-            },
-            Decoded::ShapedReference(window) => match window.valid().first() {
-                Some(p) if window.shaped == 1 => {
-                    (viz::SHAPED_PATH_TOPIC, self.shaped.push(stamp_ns, p.pos_m))
-                }
-                _ => return Ok(()),
-            },
-            Decoded::Plain { .. } => return Ok(()),
-        };
-        match path {
-            Some(path) => self.write_derived(topic, stamp_ns, &path),
-            None => Ok(()),
+        for d in self.viz.derive(decoded) {
+            self.write_derived(&d)?;
         }
+        Ok(())
     }
 
-    fn write_derived<M: RosMessage>(
-        &mut self,
-        topic: &str,
-        log_time_ns: u64,
-        msg: &M,
-    ) -> Result<(), RecorderError> {
-        self.bag.write_ros(topic, log_time_ns, msg)?;
-        self.count(topic).recorded += 1;
+    fn write_derived(&mut self, d: &Derived) -> Result<(), RecorderError> {
+        let c = d.channel;
+        (self.bag).write(c.topic, c.type_name, c.schema, d.stamp_ns, &d.bytes)?;
+        self.count(c.topic).recorded += 1;
         Ok(())
     }
 

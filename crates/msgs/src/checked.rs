@@ -1,19 +1,27 @@
-//! Decoding a recorded message just enough: its stamp, and the content the derived
-//! channels need.
+//! Decoding a message of a named topic and checking it ([`Checker`]): its stamp, and the
+//! content the derived channels ([`crate::derived`]) and a live status need. The logger and
+//! the live view read the bus through this.
 
-use flatflow_msgs::{
-    decode, topics, Checker, Implausible, Message, MsgError, ReferenceWindow, Topic, TrueState,
+use crate::{
+    decode, topics, Checker, Clock, Implausible, Message, MsgError, RealtimeDiag, ReferenceWindow,
+    Report, Topic, TrueState,
 };
 
 /// A validated message of a pipeline topic.
 #[derive(Debug)]
-pub(crate) enum Decoded {
+pub enum Decoded {
     /// A true state (source of `/tf` and the flown path).
     TrueState(TrueState),
     /// A raw reference window (source of the desired path).
     RawReference(Box<ReferenceWindow>),
     /// A shaped reference window (source of the shaped path).
     ShapedReference(Box<ReferenceWindow>),
+    /// A clock tick.
+    Clock(Clock),
+    /// The plant's real-time diagnostics of one tick.
+    Realtime(RealtimeDiag),
+    /// A service's end-of-run report.
+    Report(Box<Report>),
     /// Any other message: only its stamp matters.
     Plain {
         /// Header stamp.
@@ -23,10 +31,13 @@ pub(crate) enum Decoded {
 
 impl Decoded {
     /// The header stamp, the message's log time.
-    pub(crate) fn stamp_ns(&self) -> u64 {
+    pub fn stamp_ns(&self) -> u64 {
         match self {
             Self::TrueState(m) => m.header.stamp_ns,
             Self::RawReference(w) | Self::ShapedReference(w) => w.header.stamp_ns,
+            Self::Clock(m) => m.header.stamp_ns,
+            Self::Realtime(m) => m.header.stamp_ns,
+            Self::Report(m) => m.header.stamp_ns,
             Self::Plain { stamp_ns } => *stamp_ns,
         }
     }
@@ -34,7 +45,7 @@ impl Decoded {
 
 /// Why a message is not recorded.
 #[derive(Debug, thiserror::Error)]
-pub(crate) enum Refused {
+pub enum Refused {
     /// The bytes did not decode as the topic's type.
     #[error(transparent)]
     Malformed(#[from] MsgError),
@@ -45,7 +56,7 @@ pub(crate) enum Refused {
 
 /// Decodes bytes of `topic` with the topic's type and checks them with `checker`; `None`
 /// for a topic this recorder has no type for.
-pub(crate) fn decode_for(
+pub fn decode_for(
     topic: &str,
     bytes: &[u8],
     checker: &mut Checker,
@@ -59,6 +70,9 @@ pub(crate) fn decode_for(
         t if t == REFERENCE_SHAPED.name => {
             checked(bytes, checker).map(|w| Decoded::ShapedReference(Box::new(w)))
         }
+        t if t == CLOCK.name => checked(bytes, checker).map(Decoded::Clock),
+        t if t == REALTIME.name => checked(bytes, checker).map(Decoded::Realtime),
+        t if t == REPORT.name => checked(bytes, checker).map(|r| Decoded::Report(Box::new(r))),
         other => return topics::visit(other, Plain(bytes, checker)),
     })
 }
@@ -84,7 +98,7 @@ impl topics::Visit for Plain<'_, '_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flatflow_msgs::{encode, Clock, SeqStamp};
+    use crate::{encode, SeqStamp};
 
     fn any() -> Checker {
         Checker::new("/any", None)

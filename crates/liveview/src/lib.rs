@@ -1,0 +1,150 @@
+//! Watching a live flight. A [`Watch`] takes what a listener hears on the bus (or what a
+//! player reads from a bag), checks it like the logger does, and passes it on to a Foxglove
+//! live view ([`foxglove::FoxgloveView`]: the bag's channels, derived ones included, from
+//! the same [`flatflow_msgs::derived`] code as the bag) and to a [`status::Status`]. It only
+//! listens: no hello, no report, so a flight watched is the flight unwatched.
+#![deny(missing_docs)]
+
+pub mod foxglove;
+pub mod status;
+
+use flatflow_bus::{Bus, BusError, RawSubscriber};
+use flatflow_msgs::checked::{decode_for, Decoded};
+use flatflow_msgs::derived::Deriver;
+use flatflow_msgs::{topics, Checker, RunFacts};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+pub use foxglove::{FoxgloveView, ViewError};
+pub use status::Status;
+
+/// Checks messages and passes the believed ones on.
+#[derive(Debug)]
+pub struct Watch {
+    run: Option<RunFacts>,
+    checkers: BTreeMap<&'static str, Checker>,
+    viz: Deriver,
+    view: Option<FoxgloveView>,
+    status: Status,
+}
+
+impl Watch {
+    /// A watch feeding `view` (if any), checking against the run's facts (if known: without
+    /// them, ranges and sequence numbers only).
+    pub fn new(view: Option<FoxgloveView>, run: Option<RunFacts>) -> Self {
+        Self {
+            run,
+            checkers: BTreeMap::new(),
+            viz: Deriver::default(),
+            view,
+            status: Status::default(),
+        }
+    }
+
+    /// Takes one message of a pipeline topic as it travels on the bus: checked, then sent
+    /// to the view with the channels derived from it, and counted in the status.
+    pub fn take(&mut self, topic: &str, bytes: &[u8]) {
+        let Some(info) = topics::info(topic) else {
+            self.status.refuse();
+            return;
+        };
+        let run = self.run;
+        let checker = (self.checkers)
+            .entry(info.name)
+            .or_insert_with(|| Checker::new(info.name, run));
+        let decoded = match decode_for(info.name, bytes, checker) {
+            Some(Ok(d)) => d,
+            Some(Err(_)) | None => {
+                self.status.refuse();
+                return;
+            }
+        };
+        self.status.take(&decoded);
+        let Some(view) = &mut self.view else {
+            return;
+        };
+        let stamp = decoded.stamp_ns();
+        view.log(info.name, stamp, bytes);
+        for d in self.viz.derive(&decoded) {
+            view.log(d.channel.topic, d.stamp_ns, &d.bytes);
+        }
+        if let Decoded::Clock(_) = decoded {
+            view.broadcast_time(stamp);
+        }
+    }
+
+    /// Passes a recorded message on as it is (a player: the bag's derived channels
+    /// included, nothing re-derived or re-checked); false for a topic the view has no
+    /// channel for.
+    pub fn replay(&mut self, topic: &str, log_time_ns: u64, bytes: &[u8]) -> bool {
+        if topic == topics::CLOCK.name {
+            if let Some(view) = &self.view {
+                view.broadcast_time(log_time_ns);
+            }
+        }
+        self.view
+            .as_mut()
+            .is_some_and(|v| v.log(topic, log_time_ns, bytes))
+    }
+
+    /// The status so far.
+    pub fn status(&mut self) -> &Status {
+        self.status.update_latency();
+        &self.status
+    }
+
+    /// The view, if any.
+    pub fn view(&self) -> Option<&FoxgloveView> {
+        self.view.as_ref()
+    }
+
+    /// Sends the paths that grew since their last publication, and returns the final status
+    /// and the view (still serving, so a viewer keeps what it has).
+    pub fn finish(mut self) -> (Status, Option<FoxgloveView>) {
+        if let Some(view) = &mut self.view {
+            for d in self.viz.finish() {
+                view.log(d.channel.topic, d.stamp_ns, &d.bytes);
+            }
+        }
+        self.status.update_latency();
+        (self.status, self.view)
+    }
+}
+
+/// How often [`watch`] hands the status to its callback.
+pub const STATUS_PERIOD: Duration = Duration::from_millis(500);
+
+/// A subscriber to every recorded topic of `bus` (create it before the flight starts to
+/// hear it from its first message).
+pub fn subscribe_all<B: Bus>(bus: &B) -> Result<B::Raw, BusError> {
+    let names: Vec<&'static str> = topics::ALL.iter().map(|t| t.name).collect();
+    bus.raw_subscriber(&names)
+}
+
+/// Feeds `w` from `sub` until `stop` is set or, with `until_end`, the END clock and every
+/// publishing service's report were heard (a standalone viewer). Calls `status` every
+/// [`STATUS_PERIOD`].
+pub fn watch(
+    mut sub: impl RawSubscriber,
+    w: &mut Watch,
+    stop: &AtomicBool,
+    until_end: bool,
+    mut status: impl FnMut(&Status),
+) -> Result<(), BusError> {
+    let reports = flatflow_msgs::graph::publishing().count() as u64;
+    let mut last = Instant::now();
+    while !stop.load(Ordering::SeqCst) {
+        if let Some(sample) = sub.recv_timeout(Duration::from_millis(50))? {
+            w.take(sample.topic, &sample.bytes);
+        }
+        if last.elapsed() >= STATUS_PERIOD {
+            last = Instant::now();
+            status(w.status());
+        }
+        if until_end && w.status.ended && w.status.reports >= reports {
+            break;
+        }
+    }
+    Ok(())
+}
