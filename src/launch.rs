@@ -121,7 +121,8 @@ pub fn run_processes_watched(
                 attach(&FlightBus {
                     transport: o.transport,
                     namespace: namespace.clone(),
-                    zenoh_endpoint: (o.transport == Transport::Zenoh).then(|| logger_endpoint(port)),
+                    zenoh_endpoint: (o.transport == Transport::Zenoh)
+                        .then(|| logger_endpoint(port)),
                 })?;
             }
             let start = children.len();

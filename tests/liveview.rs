@@ -40,7 +40,10 @@ fn a_live_flight_and_its_replay_are_seen_in_foxglove() {
     check_against_bag(&live, &bag, "live");
     let last = stderr.lines().rev().find(|l| l.contains("latency p99"));
     let last = last.unwrap_or_else(|| panic!("a final status line in: {stderr}"));
-    assert!(last.contains("(ended)") && last.contains("failsafe 0"), "{last}");
+    assert!(
+        last.contains("(ended)") && last.contains("failsafe 0"),
+        "{last}"
+    );
 
     let port = free_port();
     let replay = Command::new(FLATFLOW)

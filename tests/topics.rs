@@ -119,9 +119,19 @@ fn hz_and_delay_measure_real_time_topics() {
         // counted, and their age on arrival is a real, non-negative duration.
         for d in delays.iter().map(|d| &d["delay"]) {
             let n = d["messages"].as_u64().unwrap();
-            assert!((5..=15).contains(&n), "{transport}: {n} commands in 1 s: {d}");
-            assert_eq!(d["unstamped"], 0, "{transport}: real time stamps every command");
-            let (min, mean, max) = (d["min_ms"].as_f64().unwrap(), d["mean_ms"].as_f64().unwrap(), d["max_ms"].as_f64().unwrap());
+            assert!(
+                (5..=15).contains(&n),
+                "{transport}: {n} commands in 1 s: {d}"
+            );
+            assert_eq!(
+                d["unstamped"], 0,
+                "{transport}: real time stamps every command"
+            );
+            let (min, mean, max) = (
+                d["min_ms"].as_f64().unwrap(),
+                d["mean_ms"].as_f64().unwrap(),
+                d["max_ms"].as_f64().unwrap(),
+            );
             assert!(0.0 <= min && min <= mean && mean <= max, "{transport}: {d}");
         }
         // 100 measurements per simulated second at real-time speed; counted, loosely bounded.

@@ -60,11 +60,22 @@ fn status_line(live: &LiveStatus) -> String {
     let one = |(i, s): (usize, &Option<serde_json::Value>)| match s {
         None => format!("#{} -", i + 1),
         Some(s) => {
-            let p99 = s["latency_p99_ms"].as_f64().map_or("-".into(), |v| format!("{v:.2}"));
-            format!("#{} tick {} failsafe {} p99 {p99} ms", i + 1, s["tick"], s["failsafe_ticks"])
+            let p99 = s["latency_p99_ms"]
+                .as_f64()
+                .map_or("-".into(), |v| format!("{v:.2}"));
+            format!(
+                "#{} tick {} failsafe {} p99 {p99} ms",
+                i + 1,
+                s["tick"],
+                s["failsafe_ticks"]
+            )
         }
     };
-    live.iter().enumerate().map(one).collect::<Vec<_>>().join(" | ")
+    live.iter()
+        .enumerate()
+        .map(one)
+        .collect::<Vec<_>>()
+        .join(" | ")
 }
 
 fn print(r: &FleetReport) {

@@ -6,10 +6,10 @@ use clap::Args;
 use flatflow::dynamic::TopicPublishers;
 use flatflow::process::Transport;
 use flatflow_bag::Bag;
+use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::Bus;
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_bus_zenoh::ZenohBus;
-use flatflow_bus::inproc::InProcBus;
 use flatflow_liveview::{FoxgloveView, Watch};
 use flatflow_msgs::{decode, derived, topics, Report};
 use std::net::SocketAddr;
@@ -80,7 +80,9 @@ pub fn main(a: ReplayArgs) -> Result<()> {
         Transport::Zenoh => play(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, &bag, &a, w)?,
         Transport::Inproc if a.foxglove.is_some() => play(&InProcBus::new(), &bag, &a, w)?,
         Transport::Inproc => {
-            bail!("replay needs a transport other processes can hear (iceoryx2, zenoh) or --foxglove")
+            bail!(
+                "replay needs a transport other processes can hear (iceoryx2, zenoh) or --foxglove"
+            )
         }
     };
     if let Some((_, Some(view))) = watch.map(Watch::finish) {

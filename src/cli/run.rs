@@ -5,18 +5,18 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use flatflow::launch::{run_processes_watched, FlightBus, LaunchOptions};
 use flatflow::pipeline::run_inproc_watched;
-use flatflow::watching::Watcher;
-use flatflow_bus::inproc::InProcBus;
-use flatflow_liveview::{FoxgloveView, Status, Watch};
-use flatflow_msgs::RunFacts;
-use std::io::IsTerminal;
-use std::net::SocketAddr;
 use flatflow::setup::{build, RunChoice};
+use flatflow::watching::Watcher;
 use flatflow_analysis::{analyze_bag, write_report, AnalyzeOptions};
+use flatflow_bus::inproc::InProcBus;
 use flatflow_core::config::RunConfig;
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_core::trajectory::TrajectoryOptions;
+use flatflow_liveview::{FoxgloveView, Status, Watch};
+use flatflow_msgs::RunFacts;
 use flatflow_service::ServiceOptions;
+use std::io::IsTerminal;
+use std::net::SocketAddr;
 use std::path::Path;
 use std::path::PathBuf;
 
@@ -296,7 +296,11 @@ impl Live {
             None => None,
             Some(addr) => {
                 let v = FoxgloveView::start(addr)?;
-                eprintln!("Foxglove live view: ws://{}:{} (Open connection > Foxglove WebSocket)", addr.ip(), v.port());
+                eprintln!(
+                    "Foxglove live view: ws://{}:{} (Open connection > Foxglove WebSocket)",
+                    addr.ip(),
+                    v.port()
+                );
                 Some(v)
             }
         };

@@ -80,7 +80,9 @@ fn serve<B: Bus>(bus: &B, mut w: Watch, a: &ViewArgs) -> Result<()> {
     })?;
     let (status, view) = w.finish();
     eprintln!("{}", status.line());
-    let until = a.linger.map(|s| Instant::now() + Duration::from_secs_f64(s));
+    let until = a
+        .linger
+        .map(|s| Instant::now() + Duration::from_secs_f64(s));
     while !stop.load(Ordering::SeqCst) && until.is_none_or(|t| Instant::now() < t) {
         std::thread::sleep(Duration::from_millis(100));
     }

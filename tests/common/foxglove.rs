@@ -14,7 +14,9 @@ pub const COUNT: usize = 15;
 /// The project's virtual environment (made by scripts/python_env on first use).
 pub fn python() -> PathBuf {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/python_env");
-    let out = Command::new(&script).output().expect("scripts/python_env runs");
+    let out = Command::new(&script)
+        .output()
+        .expect("scripts/python_env runs");
     assert!(
         out.status.success(),
         "scripts/python_env: {}",
@@ -32,7 +34,12 @@ pub fn probe(python: &Path, port: u16) -> Child {
     Command::new(python)
         .arg(script)
         .arg(format!("ws://127.0.0.1:{port}"))
-        .args([topics::TRUE_STATE.name, "/tf", "--count", &COUNT.to_string()])
+        .args([
+            topics::TRUE_STATE.name,
+            "/tf",
+            "--count",
+            &COUNT.to_string(),
+        ])
         .args(["--timeout", "60"])
         .stdout(Stdio::piped())
         .spawn()
@@ -42,7 +49,10 @@ pub fn probe(python: &Path, port: u16) -> Child {
 /// The probe's decoded messages, after it succeeded.
 pub fn received(probe: Child) -> Vec<Value> {
     let out = probe.wait_with_output().expect("the probe ends");
-    assert!(out.status.success(), "the probe failed (its stderr is above)");
+    assert!(
+        out.status.success(),
+        "the probe failed (its stderr is above)"
+    );
     let text = String::from_utf8(out.stdout).expect("utf-8");
     text.lines()
         .map(|l| serde_json::from_str(l).expect("a JSON line"))
@@ -79,7 +89,10 @@ pub fn check_against_bag(received: &[Value], bag: &Path, what: &str) {
                 assert_eq!(r["schema_name"], "flatflow_msgs/msg/TrueState", "{what}");
                 let pos = m["pos_m"].as_array().expect("pos_m");
                 let pos: Vec<f64> = pos.iter().map(|x| x.as_f64().unwrap()).collect();
-                (m["header"]["stamp_ns"].as_u64().unwrap(), [pos[0], pos[1], pos[2]])
+                (
+                    m["header"]["stamp_ns"].as_u64().unwrap(),
+                    [pos[0], pos[1], pos[2]],
+                )
             }
             "/tf" => {
                 let t = &m["transforms"][0];
@@ -102,4 +115,3 @@ pub fn check_against_bag(received: &[Value], bag: &Path, what: &str) {
     assert_eq!(seen.get("/tf"), Some(&COUNT), "{what}");
     assert_eq!(seen.get("/plant/true_state"), Some(&COUNT), "{what}");
 }
-

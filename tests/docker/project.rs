@@ -252,7 +252,15 @@ impl Drop for Project {
             .compose_files(
                 &files,
                 &[],
-                &["--profile", "live", "down", "-v", "--remove-orphans", "-t", "1"],
+                &[
+                    "--profile",
+                    "live",
+                    "down",
+                    "-v",
+                    "--remove-orphans",
+                    "-t",
+                    "1",
+                ],
             )
             .output();
         if !out.is_ok_and(|o| o.status.success()) {

@@ -149,7 +149,10 @@ pub fn fly_watched(
     let mut children: Vec<Running> = (1..=o.vehicles)
         .map(|i| start(o, i, &live))
         .collect::<Result<_, FleetError>>()?;
-    while children.iter_mut().any(|r| matches!(r.child.try_wait(), Ok(None))) {
+    while children
+        .iter_mut()
+        .any(|r| matches!(r.child.try_wait(), Ok(None)))
+    {
         std::thread::sleep(Duration::from_millis(500));
         status(&live.lock().unwrap_or_else(|e| e.into_inner()));
     }

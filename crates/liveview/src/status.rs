@@ -98,7 +98,7 @@ impl Status {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flatflow_msgs::{Clock, RealtimeDiag, SeqStamp};
+    use flatflow_msgs::{Clock, RealtimeDiag, SeqStamp, PHASE_RUNNING};
 
     fn diag(applied_ns: i64, failsafe: u8) -> Decoded {
         Decoded::Realtime(RealtimeDiag {
@@ -137,8 +137,8 @@ mod tests {
                 phase,
             })
         };
-        s.take(&clock(5, 1));
-        s.take(&clock(3, 1));
+        s.take(&clock(5, PHASE_RUNNING));
+        s.take(&clock(3, PHASE_RUNNING));
         assert_eq!((s.tick, s.ended), (5, false));
         s.take(&clock(6, PHASE_END));
         assert!(s.ended);

@@ -2,8 +2,8 @@
 //! logger) and the live view: `/tf` from every true state, and the three paths (flown,
 //! desired, shaped) grown from samples and republished at a fixed cadence.
 
-use crate::viz::{self, Path, RosMessage, TFMessage};
 use crate::checked::Decoded;
+use crate::viz::{self, Path, RosMessage, TFMessage};
 use crate::{encode, ReferenceWindow, TrueState};
 
 /// A derived channel: topic, ROS 2 type name and `ros2msg` schema.
@@ -140,9 +140,7 @@ impl Deriver {
             (viz::SHAPED_PATH_TOPIC, self.shaped.finish()),
         ]
         .into_iter()
-        .filter_map(|(topic, path)| {
-            path.map(|p| Derived::new(topic, p.header.stamp.as_ns(), &p))
-        })
+        .filter_map(|(topic, path)| path.map(|p| Derived::new(topic, p.header.stamp.as_ns(), &p)))
         .collect()
     }
 }

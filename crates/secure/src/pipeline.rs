@@ -67,7 +67,7 @@ mod tests {
     }
 
     #[test]
-    fn only_the_controller_may_command_and_only_the_plant_hears_it() {
+    fn only_the_controller_may_command_and_only_its_consumers_and_the_viewer_hear_it() {
         let p = pipeline_policy("lab").unwrap();
         let command = serde_json::json!("flatflow/lab/controller/command");
         let rules = p["rules"].as_array().unwrap();
@@ -80,6 +80,9 @@ mod tests {
                 .collect()
         };
         assert_eq!(holders(": put"), ["controller: put"]);
-        assert_eq!(holders(": receive"), ["logger: receive", "plant: receive"]);
+        assert_eq!(
+            holders(": receive"),
+            ["logger: receive", "plant: receive", "viewer: receive"]
+        );
     }
 }

@@ -19,7 +19,9 @@ pub enum ToolError {
     #[error(transparent)]
     Bus(#[from] BusError),
     /// `delay` on a topic whose type carries no publish time.
-    #[error("{0} carries no publish time: delay needs a type with a `{PUBLISHED_FIELD}` field ({1})")]
+    #[error(
+        "{0} carries no publish time: delay needs a type with a `{PUBLISHED_FIELD}` field ({1})"
+    )]
     NoPublishTime(String, String),
     /// Writing the output failed (a closed pipe ends a tool quietly).
     #[error("output: {0}")]
@@ -203,7 +205,12 @@ pub struct Delay {
 pub fn stamped_topics() -> Vec<&'static str> {
     let field = format!("uint64 {PUBLISHED_FIELD}\n");
     (topics::ALL.iter())
-        .filter(|t| t.schema.split("=====").next().is_some_and(|own| own.contains(&field)))
+        .filter(|t| {
+            t.schema
+                .split("=====")
+                .next()
+                .is_some_and(|own| own.contains(&field))
+        })
         .map(|t| t.name)
         .collect()
 }
@@ -220,7 +227,10 @@ pub fn delay<B: Bus>(
 ) -> Result<Vec<Delay>, ToolError> {
     let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
     if !stamped_topics().contains(&info.name) {
-        return Err(ToolError::NoPublishTime(topic.into(), stamped_topics().join(", ")));
+        return Err(ToolError::NoPublishTime(
+            topic.into(),
+            stamped_topics().join(", "),
+        ));
     }
     let mut sub = bus.raw_subscriber(&[info.name])?;
     listening(info.name);
@@ -271,9 +281,21 @@ impl Ages {
         Delay {
             messages: n as u64,
             unstamped: self.unstamped,
-            mean_ms: if n == 0 { 0.0 } else { fold(0.0, |a, b| a + b) / n as f64 },
-            min_ms: if n == 0 { 0.0 } else { fold(f64::INFINITY, f64::min) },
-            max_ms: if n == 0 { 0.0 } else { fold(f64::NEG_INFINITY, f64::max) },
+            mean_ms: if n == 0 {
+                0.0
+            } else {
+                fold(0.0, |a, b| a + b) / n as f64
+            },
+            min_ms: if n == 0 {
+                0.0
+            } else {
+                fold(f64::INFINITY, f64::min)
+            },
+            max_ms: if n == 0 {
+                0.0
+            } else {
+                fold(f64::NEG_INFINITY, f64::max)
+            },
         }
     }
 }
@@ -324,7 +346,13 @@ mod tests {
             [topics::FLAT_STATE.name, topics::COMMAND.name]
         );
         let bus = InProcBus::new();
-        let e = delay(&bus, topics::CLOCK.name, Duration::from_millis(1), 1, |_| Ok(()));
+        let e = delay(
+            &bus,
+            topics::CLOCK.name,
+            Duration::from_millis(1),
+            1,
+            |_| Ok(()),
+        );
         assert!(matches!(e, Err(ToolError::NoPublishTime(..))), "{e:?}");
     }
 

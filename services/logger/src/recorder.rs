@@ -1,7 +1,7 @@
 //! [`Recorder`]: pipeline messages in, a bag with the Foxglove channels out.
 
-use flatflow_msgs::checked::{decode_for, Decoded, Refused};
 use flatflow_bag::{BagError, BagWriter, BagWriterOptions};
+use flatflow_msgs::checked::{decode_for, Decoded, Refused};
 use flatflow_msgs::derived::{Derived, Deriver};
 use flatflow_msgs::{topics, Checker, RunFacts};
 use std::collections::BTreeMap;
