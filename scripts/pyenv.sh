@@ -1,10 +1,6 @@
-# Sourced by scripts/test: a Python virtual environment with the reference MCAP reader (PyPI
-# `mcap`, zstd chunks through `zstandard`), for the logger-kill drill's public-reader check.
-# Made once per machine under ~/.cache/flatflow; FLATFLOW_PYTHON names its interpreter.
-flatflow_venv="${HOME:-/root}/.cache/flatflow/venv"
-if ! "$flatflow_venv/bin/python" -c 'import mcap, zstandard' >/dev/null 2>&1; then
-  python3 -m venv "$flatflow_venv"
-  "$flatflow_venv/bin/pip" install --quiet --disable-pip-version-check 'mcap==1.6.0' 'zstandard>=0.22'
-fi
-export FLATFLOW_PYTHON="$flatflow_venv/bin/python"
-unset flatflow_venv
+# Sourced by scripts/test and the benchmark scripts: FLATFLOW_PYTHON names the interpreter of
+# the project's one virtual environment (scripts/python_env: the Python client with its pinned
+# PyPI dependencies, the reference MCAP reader `mcap` and `zstandard` among them), made once
+# per machine under ~/.cache/flatflow.
+FLATFLOW_PYTHON="$(scripts/python_env)"
+export FLATFLOW_PYTHON

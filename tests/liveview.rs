@@ -6,8 +6,8 @@
 
 mod common;
 
-use common::foxglove::{check_against_bag, probe, python, received};
-use common::{bag_in, free_port, short_trajectory, tmp};
+use common::foxglove::{check_against_bag, probe, received};
+use common::{bag_in, free_port, python, short_trajectory, tmp};
 use std::process::{Child, Command, Stdio};
 
 const FLATFLOW: &str = env!("CARGO_BIN_EXE_flatflow");

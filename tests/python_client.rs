@@ -22,12 +22,6 @@ fn checkout() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The venv's python (made or checked by scripts/python_env).
-fn python() -> String {
-    let script = checkout().join("scripts/python_env");
-    run_ok(script.to_str().expect("UTF-8 path"), &[])
-}
-
 fn client(path: &str) -> PathBuf {
     checkout().join("clients/python").join(path)
 }
@@ -85,7 +79,7 @@ fn reports(bag: &Path) -> BTreeMap<String, Report> {
 #[test]
 fn a_python_pd_controller_flies_the_rust_controllers_commands() {
     let started = Instant::now();
-    let py = python();
+    let py = python().display().to_string();
     eprintln!(
         "python_env: {py} ({:.1} s)",
         started.elapsed().as_secs_f64()

@@ -322,7 +322,7 @@ impl Live {
             match (on, tty) {
                 (false, _) => {}
                 (true, true) => eprint!("\r\x1b[K{}", s.line()),
-                (true, false) if calls % 10 == 0 => eprintln!("{}", s.line()),
+                (true, false) if calls.is_multiple_of(10) => eprintln!("{}", s.line()),
                 _ => {}
             }
         }

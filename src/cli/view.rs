@@ -74,7 +74,7 @@ fn serve<B: Bus>(bus: &B, mut w: Watch, a: &ViewArgs) -> Result<()> {
     let mut calls = 0u64;
     watch(sub, &mut w, &stop, true, |s| {
         calls += 1;
-        if calls % 10 == 0 {
+        if calls.is_multiple_of(10) {
             eprintln!("{}", s.line());
         }
     })?;

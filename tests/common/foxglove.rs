@@ -5,26 +5,11 @@ use flatflow_bag::Bag;
 use flatflow_msgs::{decode, topics, TrueState};
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 
 /// Messages of each topic the probe waits for.
 pub const COUNT: usize = 15;
-
-/// The project's virtual environment (made by scripts/python_env on first use).
-pub fn python() -> PathBuf {
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/python_env");
-    let out = Command::new(&script)
-        .output()
-        .expect("scripts/python_env runs");
-    assert!(
-        out.status.success(),
-        "scripts/python_env: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    PathBuf::from(stdout.lines().last().expect("the venv's python").trim())
-}
 
 /// The probe against `ws://127.0.0.1:PORT`, subscribed to `/plant/true_state` and `/tf`
 /// until [`COUNT`] of each arrived (60 s at most, connecting included).

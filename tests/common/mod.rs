@@ -52,6 +52,13 @@ pub fn run_ok(program: &str, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
+/// The Python client's virtual environment (made or checked by scripts/python_env): its
+/// python.
+pub fn python() -> PathBuf {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/python_env");
+    PathBuf::from(run_ok(script.to_str().expect("UTF-8 path"), &[]))
+}
+
 /// A free TCP port on the loopback (for a zenoh endpoint).
 pub fn free_port() -> u16 {
     let l = std::net::TcpListener::bind("127.0.0.1:0").expect("a free port");

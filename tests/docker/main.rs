@@ -78,7 +78,7 @@ fn compose_up_alone_flies_the_in_process_flight_on_two_networks() {
 #[test]
 fn the_viewer_serves_a_live_compose_flight_to_foxglove() {
     let Some(engine) = engine() else { return };
-    let python = common::foxglove::python();
+    let python = common::python();
     let p = Project::new(engine, "live");
     let port = free_port();
     let port_var = port.to_string();
