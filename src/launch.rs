@@ -74,8 +74,9 @@ pub fn run_processes(
 }
 
 /// [`run_processes`], calling `attach` with the flight's bus before the plant can start (on
-/// iceoryx2 before any service, on zenoh once the logger listens): a listener attached
-/// there hears the flight from its first tick.
+/// iceoryx2 before any service, on zenoh once the logger listens). On iceoryx2 a listener
+/// attached there hears the flight from its first tick; on zenoh nothing makes the plant wait
+/// for it (it is not in the handshake), so it may miss the first messages.
 pub fn run_processes_watched(
     cfg: &RunConfig,
     bag: &Path,
@@ -115,25 +116,24 @@ pub fn run_processes_watched(
             0
         };
         let (first, rest) = ServiceKind::ALL.split_at(split);
-        let mut attach = Some(attach);
-        for (i, group) in [first, rest].into_iter().enumerate() {
-            if let Some(attach) = attach.take_if(|_| i == 1) {
-                attach(&FlightBus {
-                    transport: o.transport,
-                    namespace: namespace.clone(),
-                    zenoh_endpoint: (o.transport == Transport::Zenoh)
-                        .then(|| logger_endpoint(port)),
-                })?;
-            }
+        let mut group = |kinds: &[ServiceKind]| -> Result<()> {
             let start = children.len();
-            for &kind in group {
+            for &kind in kinds {
                 let args = child_args(kind, &config, bag, o, &namespace, port);
                 children.push(spawn(&exe, kind, &args, dir.path())?);
             }
             for child in &mut children[start..] {
                 wait_ready(child, o.ready_timeout, &interrupted)?;
             }
-        }
+            Ok(())
+        };
+        group(first)?;
+        attach(&FlightBus {
+            transport: o.transport,
+            namespace: namespace.clone(),
+            zenoh_endpoint: (o.transport == Transport::Zenoh).then(|| logger_endpoint(port)),
+        })?;
+        group(rest)?;
         supervise(&mut children, &interrupted, o.service.timeout)
     })();
     stop_all(&mut children);

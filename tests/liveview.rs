@@ -7,7 +7,10 @@
 mod common;
 
 use common::foxglove::{check_against_bag, probe, received};
-use common::{bag_in, free_port, python, short_trajectory, tmp};
+use common::{assert_same_bags, bag_in, free_port, python, short_config, short_trajectory, tmp};
+use flatflow::pipeline::run_inproc;
+use flatflow_core::config::ControllerKind;
+use flatflow_service::ServiceOptions;
 use std::process::{Child, Command, Stdio};
 
 const FLATFLOW: &str = env!("CARGO_BIN_EXE_flatflow");
@@ -30,7 +33,7 @@ fn a_live_flight_and_its_replay_are_seen_in_foxglove() {
         .args(["--trajectory", &short_trajectory(), "--settle", "1"])
         .args(["--transport", "iceoryx2", "--bag", bag.to_str().unwrap()])
         .args(["--report", dir.path().join("report").to_str().unwrap()])
-        .args(["--foxglove", &format!("127.0.0.1:{port}")])
+        .args(["--foxglove", &format!("127.0.0.1:{port}"), "--wait-viewer"])
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -56,4 +59,32 @@ fn a_live_flight_and_its_replay_are_seen_in_foxglove() {
     let replayed = received(probe(&python, port));
     wait_ok(replay, "the replay");
     check_against_bag(&replayed, &bag, "replay");
+}
+
+#[test]
+fn a_watched_lock_step_flight_gives_the_unwatched_bag() {
+    let dir = tmp();
+    let cfg = short_config(ControllerKind::Pd, false, 1);
+    let unwatched = bag_in(&dir, "unwatched.mcap");
+    run_inproc(&cfg, &unwatched, ServiceOptions::default()).unwrap();
+    let watched = bag_in(&dir, "watched.mcap");
+    let run = Command::new(FLATFLOW)
+        .args([
+            "run",
+            "--controller",
+            "pd",
+            "--trajectory",
+            &short_trajectory(),
+        ])
+        .args(["--settle", "1", "--transport", "iceoryx2"])
+        .args(["--bag", watched.to_str().unwrap()])
+        .args(["--report", dir.path().join("report").to_str().unwrap()])
+        .args(["--foxglove", "127.0.0.1:0"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("flatflow run starts");
+    let stderr = wait_ok(run, "the watched flight");
+    assert!(stderr.contains("Foxglove live view closed"), "{stderr}");
+    assert_same_bags(&unwatched, &watched, "watched vs unwatched");
 }

@@ -36,7 +36,10 @@ pub fn main(a: FleetArgs) -> Result<()> {
     let report = fly_watched(&options, |live| {
         calls += 1;
         // One updated line on a terminal, a line every 5 s elsewhere; none with --json.
-        if !a.json && live.iter().any(Option::is_some) && (tty || calls.is_multiple_of(10)) {
+        if !a.json
+            && live.iter().any(Option::is_some)
+            && (tty || calls.is_multiple_of(flatflow_liveview::QUIET_EVERY))
+        {
             let line = status_line(live);
             match tty {
                 true => eprint!("\r\x1b[K{line}"),

@@ -5,12 +5,13 @@ use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
 use flatflow::dynamic::TopicPublishers;
 use flatflow::process::Transport;
+use flatflow::watching::Live;
 use flatflow_bag::Bag;
 use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::Bus;
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_bus_zenoh::ZenohBus;
-use flatflow_liveview::{FoxgloveView, Watch};
+use flatflow_liveview::Watch;
 use flatflow_msgs::{decode, derived, topics, Report};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -66,14 +67,12 @@ pub fn main(a: ReplayArgs) -> Result<()> {
     }
     let bag = Bag::open(&a.bag).with_context(|| format!("opening {}", a.bag.display()))?;
     super::service::zenoh_on_one_thread(a.bus.tls.is_some(), false);
-    let mut watch = match a.foxglove {
-        None => None,
-        Some(addr) => {
-            let view = FoxgloveView::start(addr)?;
-            eprintln!("Foxglove live view: ws://{}:{}", addr.ip(), view.port());
-            Some(Watch::new(Some(view), None))
-        }
+    let live = Live {
+        foxglove: a.foxglove,
+        wait_viewer: a.wait_viewer,
+        ..Default::default()
     };
+    let mut watch = live.prepare(&*super::interrupt_flag()?)?;
     let w = watch.as_mut();
     let n = match Transport::from(a.bus.transport) {
         Transport::Iceoryx2 => play(&IceoryxBus::new(&a.bus.namespace)?, &bag, &a, w)?,
@@ -96,9 +95,7 @@ pub fn main(a: ReplayArgs) -> Result<()> {
 fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs, mut view: Option<&mut Watch>) -> Result<usize> {
     let mut pubs = TopicPublishers::new(bus)?;
     std::thread::sleep(Duration::from_millis(a.startup_ms));
-    if let Some(w) = view.as_deref() {
-        wait_viewer(w, a.wait_viewer)?;
-    }
+    let stop = super::interrupt_flag()?;
     let derived = |t: &str| view.is_some() && derived::CHANNELS.iter().any(|c| c.topic == t);
     let chosen = |t: &str| a.topics.is_empty() || a.topics.iter().any(|w| w == t);
     let wanted = |t: &str| (topics::info(t).is_some() || derived(t)) && chosen(t);
@@ -119,7 +116,10 @@ fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs, mut view: Option<&mut Watch>
         .map(|m| m.log_time_ns)
         .ok_or_else(|| anyhow!("nothing to replay"))?;
     let start = Instant::now();
-    for m in &msgs {
+    for (i, m) in msgs.iter().enumerate() {
+        if stop.load(Ordering::SeqCst) {
+            bail!("interrupted after {i} of {} messages", msgs.len());
+        }
         if a.speed > 0.0 {
             let due = Duration::from_secs_f64((m.log_time_ns - t0) as f64 * 1e-9 / a.speed);
             if let Some(wait) = due.checked_sub(start.elapsed()) {
@@ -134,20 +134,4 @@ fn play<B: Bus>(bus: &B, bag: &Bag, a: &ReplayArgs, mut view: Option<&mut Watch>
         }
     }
     Ok(msgs.len())
-}
-
-/// With `wait`, blocks until a Foxglove client subscribed to a channel (or an interrupt).
-fn wait_viewer(w: &Watch, wait: bool) -> Result<()> {
-    let Some(view) = w.view().filter(|_| wait) else {
-        return Ok(());
-    };
-    eprintln!("waiting for a Foxglove client to subscribe");
-    let stop = super::interrupt_flag()?;
-    while view.subscriptions() == 0 {
-        if stop.load(Ordering::SeqCst) {
-            bail!("interrupted while waiting for a Foxglove client");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    Ok(())
 }

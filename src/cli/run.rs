@@ -6,16 +6,14 @@ use clap::{Args, ValueEnum};
 use flatflow::launch::{run_processes_watched, FlightBus, LaunchOptions};
 use flatflow::pipeline::run_inproc_watched;
 use flatflow::setup::{build, RunChoice};
-use flatflow::watching::Watcher;
+use flatflow::watching::{Live, Watcher};
 use flatflow_analysis::{analyze_bag, write_report, AnalyzeOptions};
 use flatflow_bus::inproc::InProcBus;
 use flatflow_core::config::RunConfig;
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_core::trajectory::TrajectoryOptions;
-use flatflow_liveview::{FoxgloveView, Status, Watch};
 use flatflow_msgs::RunFacts;
 use flatflow_service::ServiceOptions;
-use std::io::IsTerminal;
 use std::net::SocketAddr;
 use std::path::Path;
 use std::path::PathBuf;
@@ -175,8 +173,11 @@ pub struct RunArgs {
     /// ws://127.0.0.1:8765 in Foxglove). Best with --realtime: lock-step is over in seconds.
     #[arg(long, value_name = "HOST:PORT")]
     pub foxglove: Option<SocketAddr>,
-    /// The live status as `status {JSON}` lines on stderr, twice a second, even with --json
-    /// (what `flatflow fleet` reads from its vehicles).
+    /// With --foxglove: start the flight once a Foxglove client has subscribed to a channel.
+    #[arg(long, requires = "foxglove")]
+    pub wait_viewer: bool,
+    /// With --realtime: the live status as `status {JSON}` lines on stderr, twice a second,
+    /// even with --json (what `flatflow fleet` reads from its vehicles).
     #[arg(long, hide = true)]
     pub status_json: bool,
     #[command(flatten)]
@@ -232,8 +233,9 @@ pub fn main(a: RunArgs) -> Result<()> {
         .unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
     let live = Live {
         foxglove: a.foxglove,
+        wait_viewer: a.wait_viewer,
         status_line: a.flight.timing.realtime && !a.json,
-        status_json: a.status_json,
+        status_json: a.status_json && a.flight.timing.realtime,
         run: Some(facts(&cfg)?),
     };
     let wall_s = fly_watched(&cfg, &bag, a.transport, &a.flight, &live)?;
@@ -272,76 +274,6 @@ pub fn fly(
     fly_watched(cfg, bag, transport, flight, &Live::default())
 }
 
-/// What watches a flight of `run` while it flies.
-#[derive(Debug, Default)]
-pub struct Live {
-    /// Foxglove live view address.
-    pub foxglove: Option<SocketAddr>,
-    /// A status line on stderr.
-    pub status_line: bool,
-    /// The status as JSON lines on stderr (`status {...}`).
-    pub status_json: bool,
-    /// The run's facts, for the watcher's checks.
-    pub run: Option<RunFacts>,
-}
-
-impl Live {
-    fn wanted(&self) -> bool {
-        self.foxglove.is_some() || self.status_line || self.status_json
-    }
-
-    /// The watch: the view started, its URL said.
-    fn watch(&self) -> Result<Watch> {
-        let view = match self.foxglove {
-            None => None,
-            Some(addr) => {
-                let v = FoxgloveView::start(addr)?;
-                eprintln!(
-                    "Foxglove live view: ws://{}:{} (Open connection > Foxglove WebSocket)",
-                    addr.ip(),
-                    v.port()
-                );
-                Some(v)
-            }
-        };
-        Ok(Watch::new(view, self.run))
-    }
-
-    /// The status printer: one updated line on a terminal, a line every 5 s elsewhere.
-    fn printer(&self) -> impl FnMut(&Status) + Send + 'static {
-        let on = self.status_line;
-        let json = self.status_json;
-        let tty = std::io::stderr().is_terminal();
-        let mut calls = 0u64;
-        move |s: &Status| {
-            calls += 1;
-            if json {
-                let line = serde_json::to_string(s).unwrap_or_default();
-                eprintln!("{}{line}", flatflow_fleet::STATUS_PREFIX);
-            }
-            match (on, tty) {
-                (false, _) => {}
-                (true, true) => eprint!("\r\x1b[K{}", s.line()),
-                (true, false) if calls.is_multiple_of(10) => eprintln!("{}", s.line()),
-                _ => {}
-            }
-        }
-    }
-
-    /// After the flight: the last status line, the view closed.
-    fn done(&self, watcher: Watcher) -> Result<()> {
-        let (status, view) = watcher.finish()?;
-        if self.status_line {
-            eprintln!("\r\x1b[K{}", status.line());
-        }
-        if let Some(v) = view {
-            eprintln!("Foxglove live view closed ({} messages sent)", v.logged());
-            v.stop();
-        }
-        Ok(())
-    }
-}
-
 fn facts(cfg: &RunConfig) -> Result<RunFacts> {
     let traj = flatflow::services::trajectory(cfg)?;
     Ok(flatflow::services::facts(cfg, &traj))
@@ -355,44 +287,41 @@ pub fn fly_watched(
     flight: &FlightArgs,
     live: &Live,
 ) -> Result<f64> {
+    let interrupted = super::interrupt_flag()?;
+    let options = flight.service_options()?;
+    if transport == TransportArg::Zenoh && live.wanted() {
+        // Before the view's threads exist: zenoh reads its runtime's size once.
+        super::service::zenoh_on_one_thread(false, options.realtime.is_none());
+    }
+    let mut watch = live.prepare(&interrupted)?;
     let mut watcher = None;
     if transport == TransportArg::Inproc {
         let attach = |bus: &InProcBus| -> Result<()> {
-            if live.wanted() {
-                watcher = Some(Watcher::spawn(bus.clone(), live.watch()?, live.printer())?);
+            if let Some(w) = watch.take() {
+                watcher = Some(Watcher::spawn(bus.clone(), w, live.printer())?);
             }
             Ok(())
         };
-        let result = run_inproc_watched(cfg, bag, flight.service_options()?, attach);
-        return finish(live, watcher, result.map(|r| r.wall_s));
+        let result = run_inproc_watched(cfg, bag, options, attach);
+        live.done(watcher);
+        return Ok(result?.wall_s);
     }
-    let interrupted = super::interrupt_flag()?;
     let o = LaunchOptions {
         transport: transport.into(),
-        service: flight.service_options()?,
+        service: options,
         namespace: None,
         ready_timeout: Duration::from_secs(30),
         exe: None,
     };
-    if live.wanted() && transport == TransportArg::Zenoh {
-        super::service::zenoh_on_one_thread(false, o.service.realtime.is_none());
-    }
     let attach = |bus: &FlightBus| -> Result<()> {
-        if live.wanted() {
-            watcher = Some(Watcher::attach(bus, live.watch()?, live.printer())?);
+        if let Some(w) = watch.take() {
+            watcher = Some(Watcher::attach(bus, w, live.printer())?);
         }
         Ok(())
     };
     let result = run_processes_watched(cfg, bag, &o, interrupted, attach);
-    finish(live, watcher, result.map(|r| r.wall_s))
-}
-
-/// Stops the watcher (whatever the flight's outcome), then the flight's outcome.
-fn finish(live: &Live, watcher: Option<Watcher>, flight: Result<f64>) -> Result<f64> {
-    if let Some(w) = watcher {
-        live.done(w)?;
-    }
-    flight
+    live.done(watcher);
+    Ok(result?.wall_s)
 }
 
 /// What is printed about a flight.

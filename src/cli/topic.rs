@@ -167,8 +167,8 @@ pub fn main(c: TopicCommand) -> Result<()> {
                     true => writeln!(o, "{}", serde_json::json!({ "topic": topic, "delay": d }))?,
                     false => writeln!(
                         o,
-                        "{topic}: mean {:.3} ms, min {:.3} ms, max {:.3} ms ({} messages, {} without a publish time)",
-                        d.mean_ms, d.min_ms, d.max_ms, d.messages, d.unstamped
+                        "{topic}: mean {:.3} ms, min {:.3} ms, max {:.3} ms ({} messages, {} without a publish time, {} malformed)",
+                        d.mean_ms, d.min_ms, d.max_ms, d.messages, d.unstamped, d.malformed
                     )?,
                 }
                 Ok(())

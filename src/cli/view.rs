@@ -24,8 +24,9 @@ pub struct ViewArgs {
     /// too, not only ranges and sequence numbers.
     #[arg(long, value_name = "RUN.toml")]
     pub config: Option<PathBuf>,
-    /// Once the flight has ended, keep serving this long, s, then exit [default: until
-    /// interrupted].
+    /// Once the flight is over (its END clock and every report heard, 3 s after the END
+    /// clock, or 10 s of silence after messages), keep serving this long, s, then exit
+    /// [default: until interrupted].
     #[arg(long)]
     pub linger: Option<f64>,
     /// zenoh with --tls: the identity whose certificate the viewer presents.
@@ -50,6 +51,10 @@ pub fn main(a: ViewArgs) -> Result<()> {
             Some(flatflow::services::facts(&cfg, &traj))
         }
     };
+    if a.bus.transport == TransportArg::Zenoh {
+        // Before the view's threads exist: zenoh reads its runtime's size once.
+        zenoh_on_one_thread(a.bus.tls.is_some(), false);
+    }
     let view = FoxgloveView::start(a.foxglove)?;
     eprintln!(
         "Foxglove live view: ws://{}:{}",
@@ -59,10 +64,7 @@ pub fn main(a: ViewArgs) -> Result<()> {
     let w = Watch::new(Some(view), run);
     match a.bus.transport {
         TransportArg::Iceoryx2 => serve(&IceoryxBus::new(&a.bus.namespace)?, w, &a),
-        TransportArg::Zenoh => {
-            zenoh_on_one_thread(a.bus.tls.is_some(), false);
-            serve(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, w, &a)
-        }
+        TransportArg::Zenoh => serve(&ZenohBus::open(&a.bus.zenoh(&a.identity)?)?, w, &a),
         TransportArg::Inproc => bail!("the viewer listens on iceoryx2 or zenoh"),
     }
 }
@@ -74,7 +76,7 @@ fn serve<B: Bus>(bus: &B, mut w: Watch, a: &ViewArgs) -> Result<()> {
     let mut calls = 0u64;
     watch(sub, &mut w, &stop, true, |s| {
         calls += 1;
-        if calls.is_multiple_of(10) {
+        if calls.is_multiple_of(flatflow_liveview::QUIET_EVERY) {
             eprintln!("{}", s.line());
         }
     })?;

@@ -12,6 +12,7 @@ import json
 import random
 import sys
 import threading
+import time
 
 import zenoh
 
@@ -36,6 +37,13 @@ def main() -> int:
     size = codec.size(kind)
     sent = {"malformed": 0, "implausible": 0}
     i = 0
+    # "injecting" once a subscriber (the controller) is linked: puts before would go nowhere.
+    deadline = time.monotonic() + 30
+    while not pub.matching_status.matching:
+        if time.monotonic() > deadline:
+            print("no subscriber matched within 30 s", file=sys.stderr, flush=True)
+            return 1
+        time.sleep(0.005)
     print("injecting", file=sys.stderr, flush=True)
     while not done.wait(args.period):
         if i % 3 == 0:

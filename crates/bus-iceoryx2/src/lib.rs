@@ -68,8 +68,10 @@
 //! is opened, so a crashed process leaves nothing stale. The node is created with signal
 //! handling disabled: iceoryx2 installs no SIGINT/SIGTERM handler; services own their signals.
 //! iceoryx2 reads its own config file if there is one (`iceoryx2.toml`, e.g. to move the
-//! root path); without one it warns once per process ("No config file was loaded") and uses
-//! its defaults. The service settings above are set explicitly either way.
+//! root path); without one it uses its defaults. The service settings above are set
+//! explicitly either way. iceoryx2 logs errors only (its start-up warning that no config
+//! file was loaded, and any other warning, is silenced) unless `IOX2_LOG_LEVEL` says
+//! otherwise.
 #![deny(missing_docs)]
 
 mod ports;

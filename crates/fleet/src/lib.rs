@@ -110,8 +110,8 @@ pub struct FleetReport {
 /// Arguments the fleet sets per vehicle.
 const RESERVED: [&str; 4] = ["--bag", "--report", "--json", STATUS_FLAG];
 
-/// What a real-time vehicle's `flatflow run` is given to print its live status, as lines
-/// [`STATUS_PREFIX`] + JSON on stderr.
+/// What every vehicle's `flatflow run` is given: in real time it then prints its live
+/// status, as lines [`STATUS_PREFIX`] + JSON on stderr.
 pub const STATUS_FLAG: &str = "--status-json";
 /// How such a line starts.
 pub const STATUS_PREFIX: &str = "status ";
@@ -181,7 +181,6 @@ fn start(
     live: &Arc<Mutex<Vec<Option<serde_json::Value>>>>,
 ) -> Result<Running, FleetError> {
     let bag = bag_of(&o.out_dir, i);
-    let realtime = o.run_args.iter().any(|a| a == "--realtime");
     let mut child = Command::new(&o.exe)
         .arg("run")
         .args(&o.run_args)
@@ -190,7 +189,7 @@ fn start(
         .arg("--report")
         .arg(o.out_dir.join(format!("vehicle-{i}-report")))
         .arg("--json")
-        .args(realtime.then_some(STATUS_FLAG))
+        .arg(STATUS_FLAG)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -216,7 +215,15 @@ fn read_stderr(
     slot: usize,
 ) -> Vec<String> {
     let mut tail = std::collections::VecDeque::new();
-    for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+    let mut reader = BufReader::new(stderr);
+    let mut bytes = Vec::new();
+    // Lossily: a line that is not UTF-8 must not stop the reading (the child would then
+    // die of a closed pipe).
+    while reader.read_until(b'\n', &mut bytes).is_ok_and(|n| n > 0) {
+        let line = String::from_utf8_lossy(&bytes)
+            .trim_end_matches('\n')
+            .to_owned();
+        bytes.clear();
         let status = line.strip_prefix(STATUS_PREFIX);
         match status.and_then(|json| serde_json::from_str(json).ok()) {
             Some(v) => live.lock().unwrap_or_else(|e| e.into_inner())[slot] = Some(v),
@@ -319,9 +326,9 @@ mod tests {
     #[test]
     fn status_lines_are_kept_and_the_rest_is_the_tail() {
         let live = Mutex::new(vec![None, None]);
-        let text = "warning a\nstatus {\"tick\": 3}\nb\nstatus {\"tick\": 4}\nstatus not json\n";
-        let tail = read_stderr(text.as_bytes(), &live, 1);
-        assert_eq!(tail, ["warning a", "b", "status not json"]);
+        let text = b"warning a\nstatus {\"tick\": 3}\nb\xff\nstatus {\"tick\": 4}\nstatus not json";
+        let tail = read_stderr(&text[..], &live, 1);
+        assert_eq!(tail, ["warning a", "b\u{fffd}", "status not json"]);
         let live = live.into_inner().unwrap();
         assert_eq!(live[0], None);
         assert_eq!(live[1].as_ref().unwrap()["tick"], 4);

@@ -27,7 +27,13 @@ pub struct Watch {
     viz: Deriver,
     view: Option<FoxgloveView>,
     status: Status,
+    /// When the server time was last broadcast.
+    time_sent: Option<Instant>,
 }
+
+/// The server time goes out at most this often: each broadcast takes a place in every
+/// client's control queue, and the SDK drops a client whose control queue is full.
+pub const TIME_PERIOD: Duration = Duration::from_millis(50);
 
 impl Watch {
     /// A watch feeding `view` (if any), checking against the run's facts (if known: without
@@ -39,6 +45,16 @@ impl Watch {
             viz: Deriver::default(),
             view,
             status: Status::default(),
+            time_sent: None,
+        }
+    }
+
+    /// Broadcasts `stamp_ns` as the server time, unless one went out within [`TIME_PERIOD`].
+    fn broadcast_time(&mut self, stamp_ns: u64) {
+        let Some(view) = &self.view else { return };
+        if self.time_sent.is_none_or(|t| t.elapsed() >= TIME_PERIOD) {
+            self.time_sent = Some(Instant::now());
+            view.broadcast_time(stamp_ns);
         }
     }
 
@@ -70,7 +86,7 @@ impl Watch {
             view.log(d.channel.topic, d.stamp_ns, &d.bytes);
         }
         if let Decoded::Clock(_) = decoded {
-            view.broadcast_time(stamp);
+            self.broadcast_time(stamp);
         }
     }
 
@@ -79,9 +95,7 @@ impl Watch {
     /// channel for.
     pub fn replay(&mut self, topic: &str, log_time_ns: u64, bytes: &[u8]) -> bool {
         if topic == topics::CLOCK.name {
-            if let Some(view) = &self.view {
-                view.broadcast_time(log_time_ns);
-            }
+            self.broadcast_time(log_time_ns);
         }
         self.view
             .as_mut()
@@ -114,6 +128,13 @@ impl Watch {
 
 /// How often [`watch`] hands the status to its callback.
 pub const STATUS_PERIOD: Duration = Duration::from_millis(500);
+/// Where stderr is not a terminal, one status line per this many [`STATUS_PERIOD`]s (5 s).
+pub const QUIET_EVERY: u64 = 10;
+/// After the END clock, how long a standalone viewer waits for reports still missing.
+pub const END_GRACE: Duration = Duration::from_secs(3);
+/// How long a standalone viewer that heard a flight waits in silence before it decides the
+/// flight is gone (its END clock lost, or its router gone).
+pub const SILENCE: Duration = Duration::from_secs(10);
 
 /// A subscriber to every recorded topic of `bus` (create it before the flight starts to
 /// hear it from its first message).
@@ -122,9 +143,10 @@ pub fn subscribe_all<B: Bus>(bus: &B) -> Result<B::Raw, BusError> {
     bus.raw_subscriber(&names)
 }
 
-/// Feeds `w` from `sub` until `stop` is set or, with `until_end`, the END clock and every
-/// publishing service's report were heard (a standalone viewer). Calls `status` every
-/// [`STATUS_PERIOD`].
+/// Feeds `w` from `sub` until `stop` is set or, with `until_end` (a standalone viewer), the
+/// flight is over: its END clock and every publishing service's report heard, [`END_GRACE`]
+/// after the END clock, or [`SILENCE`] after the last message. Calls `status` every
+/// [`STATUS_PERIOD`]. What is queued when it stops is still taken.
 pub fn watch(
     mut sub: impl RawSubscriber,
     w: &mut Watch,
@@ -133,18 +155,27 @@ pub fn watch(
     mut status: impl FnMut(&Status),
 ) -> Result<(), BusError> {
     let reports = flatflow_msgs::graph::publishing().count() as u64;
-    let mut last = Instant::now();
+    let (mut last_status, mut heard, mut ended) = (Instant::now(), None::<Instant>, None);
     while !stop.load(Ordering::SeqCst) {
         if let Some(sample) = sub.recv_timeout(Duration::from_millis(50))? {
             w.take(sample.topic, &sample.bytes);
+            heard = Some(Instant::now());
         }
-        if last.elapsed() >= STATUS_PERIOD {
-            last = Instant::now();
+        if last_status.elapsed() >= STATUS_PERIOD {
+            last_status = Instant::now();
             status(w.status());
         }
-        if until_end && w.status.ended && w.status.reports >= reports {
+        if w.status.ended {
+            ended.get_or_insert_with(Instant::now);
+        }
+        let over = ended.is_some_and(|t| w.status.reports >= reports || t.elapsed() >= END_GRACE)
+            || heard.is_some_and(|t| t.elapsed() >= SILENCE);
+        if until_end && over {
             break;
         }
+    }
+    while let Some(sample) = sub.recv_timeout(Duration::from_millis(1))? {
+        w.take(sample.topic, &sample.bytes);
     }
     Ok(())
 }

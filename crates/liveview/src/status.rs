@@ -41,7 +41,7 @@ impl Status {
                 self.ended |= c.phase == PHASE_END;
             }
             Decoded::Realtime(d) => {
-                self.failsafe_ticks += u64::from(d.failsafe);
+                self.failsafe_ticks = self.failsafe_ticks.saturating_add(u64::from(d.failsafe));
                 let offsets = [
                     d.flat_published_ns,
                     d.command_published_ns,
@@ -49,14 +49,17 @@ impl Status {
                     d.command_applied_ns,
                 ];
                 if !offsets.contains(&0) {
-                    self.measured_ticks += 1;
+                    self.measured_ticks = self.measured_ticks.saturating_add(1);
                     self.latencies_ns.push(d.command_applied_ns);
                 }
             }
             Decoded::Report(r) => {
-                self.reports += 1;
+                // Counts are a peer's word: saturate rather than overflow on a forged one.
+                self.reports = self.reports.saturating_add(1);
                 let rejected = r.rejected.iter().take(r.rejected_len as usize);
-                self.reported_refused += rejected.map(|t| t.malformed + t.implausible).sum::<u64>();
+                self.reported_refused = rejected.fold(self.reported_refused, |sum, t| {
+                    sum.saturating_add(t.malformed.saturating_add(t.implausible))
+                });
             }
             _ => {}
         }
@@ -64,7 +67,7 @@ impl Status {
 
     /// Counts a refused message.
     pub fn refuse(&mut self) {
-        self.refused += 1;
+        self.refused = self.refused.saturating_add(1);
     }
 
     /// Brings [`Status::latency_p99_ms`] up to date (sorting what was measured).
@@ -89,7 +92,7 @@ impl Status {
             self.sim_s,
             self.tick,
             self.failsafe_ticks,
-            self.refused + self.reported_refused,
+            self.refused.saturating_add(self.reported_refused),
             if self.ended { "  (ended)" } else { "" },
         )
     }
@@ -122,6 +125,22 @@ mod tests {
         assert_eq!(s.measured_ticks, 200);
         assert_eq!(s.failsafe_ticks, 1);
         assert_eq!(s.latency_p99_ms, Some(198.0));
+    }
+
+    #[test]
+    fn forged_report_counts_saturate() {
+        let mut r = flatflow_msgs::Report::new("plant", 0, &[], &[("/a", u64::MAX, u64::MAX)]);
+        r.rejected_len = 1;
+        let mut s = Status::default();
+        s.take(&Decoded::Report(Box::new(r.clone())));
+        s.take(&Decoded::Report(Box::new(r)));
+        s.refuse();
+        assert_eq!(s.reported_refused, u64::MAX);
+        assert!(
+            s.line().contains(&format!("refused {}", u64::MAX)),
+            "{}",
+            s.line()
+        );
     }
 
     #[test]

@@ -193,6 +193,8 @@ pub struct Delay {
     pub messages: u64,
     /// Messages without one (0: lock-step).
     pub unstamped: u64,
+    /// Messages that did not decode.
+    pub malformed: u64,
     /// Mean, ms (0 without messages).
     pub mean_ms: f64,
     /// Smallest, ms.
@@ -264,11 +266,14 @@ pub fn delay<B: Bus>(
 struct Ages {
     ms: Vec<f64>,
     unstamped: u64,
+    malformed: u64,
 }
 
 impl Ages {
     fn take(&mut self, topic: &str, bytes: &[u8], arrived_ns: u64) -> Result<(), ToolError> {
-        match to_json(topic, bytes)?[PUBLISHED_FIELD].as_u64() {
+        let v = to_json(topic, bytes)?;
+        match v[PUBLISHED_FIELD].as_u64() {
+            _ if v.get("malformed").is_some() => self.malformed += 1,
             Some(t) if t > 0 => self.ms.push((arrived_ns as f64 - t as f64) * 1e-6),
             _ => self.unstamped += 1,
         }
@@ -281,6 +286,7 @@ impl Ages {
         Delay {
             messages: n as u64,
             unstamped: self.unstamped,
+            malformed: self.malformed,
             mean_ms: if n == 0 {
                 0.0
             } else {
