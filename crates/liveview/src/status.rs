@@ -132,7 +132,7 @@ mod tests {
         let mut r = flatflow_msgs::Report::new("plant", 0, &[], &[("/a", u64::MAX, u64::MAX)]);
         r.rejected_len = 1;
         let mut s = Status::default();
-        s.take(&Decoded::Report(Box::new(r.clone())));
+        s.take(&Decoded::Report(Box::new(r)));
         s.take(&Decoded::Report(Box::new(r)));
         s.refuse();
         assert_eq!(s.reported_refused, u64::MAX);
