@@ -83,12 +83,17 @@ pub fn facts(cfg: &RunConfig, traj: &Trajectory) -> RunFacts {
     flatflow_service::run_facts(cfg, traj.duration_s(), window)
 }
 
+/// The facts of the run `cfg` describes (its trajectory built for its length).
+pub fn run_facts(cfg: &RunConfig) -> Result<RunFacts> {
+    Ok(facts(cfg, &trajectory(cfg)?))
+}
+
 /// The logger on `bus`, recording into a new bag at `bag` whose metadata describes `cfg`,
 /// only the messages plausible in that run.
 pub fn logger<B: Bus>(bus: &B, cfg: &RunConfig, bag: &Path) -> Result<LoggerService<B>> {
     let recorder = Recorder::create(bag, &bag_metadata(cfg, bus.backend()), Default::default())
         .with_context(|| format!("creating bag {}", bag.display()))?
-        .checking(facts(cfg, &trajectory(cfg)?));
+        .checking(run_facts(cfg)?);
     Ok(LoggerService::new(bus, recorder)?)
 }
 

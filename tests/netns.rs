@@ -99,8 +99,7 @@ fn two_hosts_over_zenoh_give_the_one_host_bag() {
     let cfg = short_config(ControllerKind::Fmpc, true, 8);
     let reference = bag_in(&dir, "one-host.mcap");
     run_inproc(&cfg, &reference, ServiceOptions::default()).unwrap();
-    let config = dir.path().join("run.toml");
-    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let config = run_file(&dir, &cfg);
     let bag = bag_in(&dir, "two-hosts.mcap");
     let hosts = Hosts::new();
     let endpoint = format!("tcp/{}:7447", hosts.addr_a);

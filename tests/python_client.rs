@@ -86,8 +86,7 @@ fn a_python_pd_controller_flies_the_rust_controllers_commands() {
     );
     let dir = tmp();
     let cfg = short_config(ControllerKind::Pd, false, 1);
-    let config = dir.path().join("run.toml");
-    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let config = run_file(&dir, &cfg);
     let config_s = config.to_str().unwrap();
 
     // 1. The Rust controller, with the Python topic printer listening.

@@ -36,8 +36,7 @@ fn killed_controller_then_restarted(transport: &'static str) {
     let dir = tmp();
     let mut cfg = short_config(ControllerKind::Fmpc, false, 1);
     cfg.settle_s = 2.0;
-    let config = dir.path().join("run.toml");
-    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let config = run_file(&dir, &cfg);
     let bag = dir.path().join("rt.mcap");
     let s = Processes::new(transport, config, "rt", true);
     let mut logger = s.start_logger(&bag);
@@ -154,8 +153,7 @@ fn delayed_controller(p: &Processes, delay: Duration) -> std::thread::JoinHandle
 fn a_command_is_applied_from_the_physics_step_after_it_arrives() {
     let dir = tmp();
     let cfg = short_config(ControllerKind::Pd, false, 1);
-    let config = dir.path().join("run.toml");
-    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let config = run_file(&dir, &cfg);
     let bag = dir.path().join("delay.mcap");
     let p = Processes::new("zenoh", config, "delay", true);
     let delay = Duration::from_millis(4);

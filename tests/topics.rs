@@ -52,8 +52,7 @@ fn list_is_the_registry() {
 fn echo_prints_a_lock_step_flight_and_leaves_its_bag_unchanged() {
     let dir = tmp();
     let cfg = short_config(ControllerKind::Fmpc, false, 1);
-    let config = dir.path().join("run.toml");
-    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let config = run_file(&dir, &cfg);
     let inproc = dir.path().join("inproc.mcap");
     run_inproc(&cfg, &inproc, ServiceOptions::default()).unwrap();
     for transport in ["iceoryx2", "zenoh"] {
@@ -95,8 +94,7 @@ fn json_lines(out: std::process::Output, what: &str) -> Vec<serde_json::Value> {
 fn hz_and_delay_measure_real_time_topics() {
     let dir = tmp();
     let cfg = short_config(ControllerKind::Pd, false, 1);
-    let config = dir.path().join("run.toml");
-    std::fs::write(&config, cfg.to_toml()).unwrap();
+    let config = run_file(&dir, &cfg);
     for transport in ["iceoryx2", "zenoh"] {
         let bag = dir.path().join(format!("{transport}.mcap"));
         let p = Processes::new(transport, config.clone(), "hz", true);

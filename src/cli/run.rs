@@ -12,7 +12,6 @@ use flatflow_bus::inproc::InProcBus;
 use flatflow_core::config::RunConfig;
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_core::trajectory::TrajectoryOptions;
-use flatflow_msgs::RunFacts;
 use flatflow_service::ServiceOptions;
 use std::net::SocketAddr;
 use std::path::Path;
@@ -236,7 +235,7 @@ pub fn main(a: RunArgs) -> Result<()> {
         wait_viewer: a.wait_viewer,
         status_line: a.flight.timing.realtime && !a.json,
         status_json: a.status_json && a.flight.timing.realtime,
-        run: Some(facts(&cfg)?),
+        run: Some(flatflow::services::run_facts(&cfg)?),
     };
     let wall_s = fly_watched(&cfg, &bag, a.transport, &a.flight, &live)?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
@@ -272,11 +271,6 @@ pub fn fly(
     flight: &FlightArgs,
 ) -> Result<f64> {
     fly_watched(cfg, bag, transport, flight, &Live::default())
-}
-
-fn facts(cfg: &RunConfig) -> Result<RunFacts> {
-    let traj = flatflow::services::trajectory(cfg)?;
-    Ok(flatflow::services::facts(cfg, &traj))
 }
 
 /// [`fly`] with `live` watching.

@@ -2,7 +2,7 @@
 
 use super::service::{zenoh_on_one_thread, BusArgs, TransportArg};
 use anyhow::{bail, Result};
-use clap::Subcommand;
+use clap::{Args, Subcommand};
 use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions};
 use flatflow_bus_zenoh::ZenohBus;
 use flatflow_topictools as tools;
@@ -31,47 +31,51 @@ pub enum TopicCommand {
         #[command(flatten)]
         bus: BusArgs,
     },
-    /// A topic's rate, per window (the first window starts with the first message).
-    Hz {
-        /// Topic, e.g. /plant/measurement.
-        topic: String,
-        /// Window length, s.
-        #[arg(long, default_value_t = 1.0)]
-        window: f64,
-        /// Windows to measure.
-        #[arg(long, default_value_t = 5)]
-        windows: u64,
-        /// One JSON object per window.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        bus: BusArgs,
-    },
+    /// A topic's rate, per window (the first window starts with the first message); e.g.
+    /// /plant/measurement.
+    Hz(Windowed),
     /// How old a topic's messages are when they arrive (wall clock, from their publish time;
     /// real-time flights; /estimator/flat_state and /controller/command).
-    Delay {
-        /// Topic, e.g. /controller/command.
-        topic: String,
-        /// Window length, s.
-        #[arg(long, default_value_t = 1.0)]
-        window: f64,
-        /// Windows to measure.
-        #[arg(long, default_value_t = 5)]
-        windows: u64,
-        /// One JSON object per window.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        bus: BusArgs,
-    },
+    Delay(Windowed),
 }
 
-/// Checks a `--window` value.
-fn window_of(window: f64) -> Result<Duration> {
-    if !(window.is_finite() && (0.01..=3600.0).contains(&window)) {
-        bail!("--window must be between 0.01 and 3600 s, not {window}");
+/// A tool that measures a topic over windows.
+#[derive(Debug, Args)]
+pub struct Windowed {
+    /// Topic.
+    topic: String,
+    /// Window length, s.
+    #[arg(long, default_value_t = 1.0)]
+    window: f64,
+    /// Windows to measure.
+    #[arg(long, default_value_t = 5)]
+    windows: u64,
+    /// One JSON object per window.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    bus: BusArgs,
+}
+
+impl Windowed {
+    /// The `--window` value, checked.
+    fn window(&self) -> Result<Duration> {
+        let w = self.window;
+        if !(w.is_finite() && (0.01..=3600.0).contains(&w)) {
+            bail!("--window must be between 0.01 and 3600 s, not {w}");
+        }
+        Ok(Duration::from_secs_f64(w))
     }
-    Ok(Duration::from_secs_f64(window))
+
+    /// Prints one window's line: `json` as given, else `human`.
+    fn print(&self, json: serde_json::Value, human: String) -> Result<(), tools::ToolError> {
+        let mut o = std::io::stdout().lock();
+        match self.json {
+            true => writeln!(o, "{json}")?,
+            false => writeln!(o, "{}: {human}", self.topic)?,
+        }
+        Ok(())
+    }
 }
 
 /// Runs `$body` with `$b` bound to the bus the arguments describe (a listener: no token, no
@@ -127,53 +131,29 @@ pub fn main(c: TopicCommand) -> Result<()> {
         } => {
             with_bus!(bus, |b| tools::echo(&b, &topic, count, json, &mut out))?;
         }
-        TopicCommand::Hz {
-            topic,
-            window,
-            windows,
-            json,
-            bus,
-        } => {
-            let w = window_of(window)?;
-            let print = |r: &tools::Rate| -> Result<(), tools::ToolError> {
-                let mut o = std::io::stdout().lock();
-                match json {
-                    true => writeln!(
-                        o,
-                        "{}",
-                        serde_json::json!({ "topic": topic, "messages": r.messages, "window_s": r.window_s, "hz": r.hz })
-                    )?,
-                    false => writeln!(
-                        o,
-                        "{topic}: {:.2} Hz ({} messages in {:.3} s)",
-                        r.hz, r.messages, r.window_s
-                    )?,
-                }
-                Ok(())
+        TopicCommand::Hz(a) => {
+            let print = |r: &tools::Rate| {
+                let json = serde_json::json!({ "topic": a.topic, "messages": r.messages, "window_s": r.window_s, "hz": r.hz });
+                let human = format!(
+                    "{:.2} Hz ({} messages in {:.3} s)",
+                    r.hz, r.messages, r.window_s
+                );
+                a.print(json, human)
             };
-            with_bus!(bus, |b| tools::hz(&b, &topic, w, windows, print))?;
+            let (w, n) = (a.window()?, a.windows);
+            with_bus!(a.bus, |b| tools::hz(&b, &a.topic, w, n, print))?;
         }
-        TopicCommand::Delay {
-            topic,
-            window,
-            windows,
-            json,
-            bus,
-        } => {
-            let w = window_of(window)?;
-            let print = |d: &tools::Delay| -> Result<(), tools::ToolError> {
-                let mut o = std::io::stdout().lock();
-                match json {
-                    true => writeln!(o, "{}", serde_json::json!({ "topic": topic, "delay": d }))?,
-                    false => writeln!(
-                        o,
-                        "{topic}: mean {:.3} ms, min {:.3} ms, max {:.3} ms ({} messages, {} without a publish time, {} malformed)",
-                        d.mean_ms, d.min_ms, d.max_ms, d.messages, d.unstamped, d.malformed
-                    )?,
-                }
-                Ok(())
+        TopicCommand::Delay(a) => {
+            let print = |d: &tools::Delay| {
+                let json = serde_json::json!({ "topic": a.topic, "delay": d });
+                let human = format!(
+                    "mean {:.3} ms, min {:.3} ms, max {:.3} ms ({} messages, {} without a publish time, {} malformed)",
+                    d.mean_ms, d.min_ms, d.max_ms, d.messages, d.unstamped, d.malformed
+                );
+                a.print(json, human)
             };
-            with_bus!(bus, |b| tools::delay(&b, &topic, w, windows, print))?;
+            let (w, n) = (a.window()?, a.windows);
+            with_bus!(a.bus, |b| tools::delay(&b, &a.topic, w, n, print))?;
         }
     }
     Ok(())

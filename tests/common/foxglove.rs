@@ -60,8 +60,8 @@ fn vec3(v: &Value, keys: [&str; 3]) -> [f64; 3] {
     keys.map(|k| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}")))
 }
 
-/// Every received message is the bag's: true states field for field, each /tf the true
-/// position at its stamp in the world -> base_link frames; COUNT of each arrived.
+/// Every received message is the bag's: each true state's stamp and position, each /tf the
+/// true position at its stamp in the world -> base_link frames; COUNT of each arrived.
 pub fn check_against_bag(received: &[Value], bag: &Path, what: &str) {
     let truth = positions(bag);
     let mut seen = BTreeMap::<&str, usize>::new();

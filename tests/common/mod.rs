@@ -70,6 +70,13 @@ pub fn tmp() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
 }
 
+/// The run file of `cfg` (what `flatflow service --config` reads), written into `dir`.
+pub fn run_file(dir: &tempfile::TempDir, cfg: &RunConfig) -> PathBuf {
+    let path = dir.path().join("run.toml");
+    std::fs::write(&path, cfg.to_toml()).expect("run file written");
+    path
+}
+
 /// Path of a bag in `dir`.
 pub fn bag_in(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)

@@ -9,10 +9,9 @@ pub mod foxglove;
 pub mod status;
 
 use flatflow_bus::{Bus, BusError, RawSubscriber};
-use flatflow_msgs::checked::{decode_for, Decoded};
+use flatflow_msgs::checked::{CheckedTopics, Decoded};
 use flatflow_msgs::derived::Deriver;
-use flatflow_msgs::{topics, Checker, RunFacts};
-use std::collections::BTreeMap;
+use flatflow_msgs::{topics, RunFacts};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -22,8 +21,7 @@ pub use status::Status;
 /// Checks messages and passes the believed ones on.
 #[derive(Debug)]
 pub struct Watch {
-    run: Option<RunFacts>,
-    checkers: BTreeMap<&'static str, Checker>,
+    checked: CheckedTopics,
     viz: Deriver,
     view: Option<FoxgloveView>,
     status: Status,
@@ -40,8 +38,7 @@ impl Watch {
     /// them, ranges and sequence numbers only).
     pub fn new(view: Option<FoxgloveView>, run: Option<RunFacts>) -> Self {
         Self {
-            run,
-            checkers: BTreeMap::new(),
+            checked: CheckedTopics::new(run),
             viz: Deriver::default(),
             view,
             status: Status::default(),
@@ -61,20 +58,9 @@ impl Watch {
     /// Takes one message of a pipeline topic as it travels on the bus: checked, then sent
     /// to the view with the channels derived from it, and counted in the status.
     pub fn take(&mut self, topic: &str, bytes: &[u8]) {
-        let Some(info) = topics::info(topic) else {
+        let Some((info, Ok(decoded))) = self.checked.decode(topic, bytes) else {
             self.status.refuse();
             return;
-        };
-        let run = self.run;
-        let checker = (self.checkers)
-            .entry(info.name)
-            .or_insert_with(|| Checker::new(info.name, run));
-        let decoded = match decode_for(info.name, bytes, checker) {
-            Some(Ok(d)) => d,
-            Some(Err(_)) | None => {
-                self.status.refuse();
-                return;
-            }
         };
         self.status.take(&decoded);
         let Some(view) = &mut self.view else {

@@ -4,8 +4,42 @@
 
 use crate::{
     decode, topics, Checker, Clock, Implausible, Message, MsgError, RealtimeDiag, ReferenceWindow,
-    Report, Topic, TrueState,
+    Report, RunFacts, Topic, TopicInfo, TrueState,
 };
+use std::collections::BTreeMap;
+
+/// What a listener of every topic keeps (the logger, the live view): one [`Checker`] per
+/// topic, made on first use with the run's facts (if known).
+#[derive(Debug, Default)]
+pub struct CheckedTopics {
+    run: Option<RunFacts>,
+    checkers: BTreeMap<&'static str, Checker>,
+}
+
+impl CheckedTopics {
+    /// Checkers against `run` (without: ranges and sequence numbers only).
+    pub fn new(run: Option<RunFacts>) -> Self {
+        Self {
+            run,
+            checkers: BTreeMap::new(),
+        }
+    }
+
+    /// The topic's registry entry and its message decoded and checked by the topic's
+    /// checker; `None` for a topic outside the registry.
+    pub fn decode(
+        &mut self,
+        topic: &str,
+        bytes: &[u8],
+    ) -> Option<(TopicInfo, Result<Decoded, Refused>)> {
+        let info = topics::info(topic)?;
+        let run = self.run;
+        let checker = (self.checkers)
+            .entry(info.name)
+            .or_insert_with(|| Checker::new(info.name, run));
+        Some((*info, decode_for(info.name, bytes, checker)?))
+    }
+}
 
 /// A validated message of a pipeline topic.
 #[derive(Debug)]

@@ -3,7 +3,7 @@
 //! publish (no hello, no report), so a flight with them attached is the flight without them.
 #![deny(missing_docs)]
 
-use flatflow_bus::{Bus, BusError, RawSubscriber};
+use flatflow_bus::{Bus, BusError, RawSample, RawSubscriber};
 use flatflow_msgs::{decode, graph, topics, Message, Topic};
 use serde::Serialize;
 use std::io::Write;
@@ -111,9 +111,8 @@ pub fn echo<B: Bus>(
     json: bool,
     out: &mut impl Write,
 ) -> Result<u64, ToolError> {
-    let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
-    let mut sub = bus.raw_subscriber(&[info.name])?;
-    listening(info.name);
+    let info = info_of(topic)?;
+    let mut sub = subscribe(bus, info.name)?;
     let mut printed = 0;
     while count.is_none_or(|c| printed < c) {
         let Some(sample) = sub.recv_timeout(Duration::from_millis(200))? else {
@@ -131,10 +130,26 @@ pub fn echo<B: Bus>(
     Ok(printed)
 }
 
-/// Says on stderr that the subscriber exists (what a script waits for before it starts a
-/// flight it wants to see from its first message).
-fn listening(topic: &str) {
+/// The registry's entry of `topic`.
+fn info_of(topic: &str) -> Result<&'static flatflow_msgs::TopicInfo, ToolError> {
+    topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))
+}
+
+/// A subscriber to `topic`, then says so on stderr (what a script waits for before it starts
+/// a flight it wants to see from its first message).
+fn subscribe<B: Bus>(bus: &B, topic: &'static str) -> Result<B::Raw, ToolError> {
+    let sub = bus.raw_subscriber(&[topic])?;
     eprintln!("listening to {topic}");
+    Ok(sub)
+}
+
+/// Waits, however long, for the first message.
+fn first_sample(sub: &mut impl RawSubscriber) -> Result<RawSample, ToolError> {
+    loop {
+        if let Some(sample) = sub.recv_timeout(Duration::from_millis(200))? {
+            return Ok(sample);
+        }
+    }
 }
 
 /// The rate of a topic over one window.
@@ -157,10 +172,9 @@ pub fn hz<B: Bus>(
     windows: u64,
     mut report: impl FnMut(&Rate) -> Result<(), ToolError>,
 ) -> Result<Vec<Rate>, ToolError> {
-    let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
-    let mut sub = bus.raw_subscriber(&[info.name])?;
-    listening(info.name);
-    while sub.recv_timeout(Duration::from_millis(200))?.is_none() {}
+    let info = info_of(topic)?;
+    let mut sub = subscribe(bus, info.name)?;
+    first_sample(&mut sub)?;
     let mut rates = Vec::new();
     for _ in 0..windows {
         let start = Instant::now();
@@ -227,21 +241,17 @@ pub fn delay<B: Bus>(
     windows: u64,
     mut report: impl FnMut(&Delay) -> Result<(), ToolError>,
 ) -> Result<Vec<Delay>, ToolError> {
-    let info = topics::info(topic).ok_or_else(|| ToolError::UnknownTopic(topic.into()))?;
+    let info = info_of(topic)?;
     if !stamped_topics().contains(&info.name) {
         return Err(ToolError::NoPublishTime(
             topic.into(),
             stamped_topics().join(", "),
         ));
     }
-    let mut sub = bus.raw_subscriber(&[info.name])?;
-    listening(info.name);
+    let mut sub = subscribe(bus, info.name)?;
     // The first window starts with the first message, as hz's do.
-    let mut first = loop {
-        if let Some(sample) = sub.recv_timeout(Duration::from_millis(200))? {
-            break Some((wall_ns(), sample));
-        }
-    };
+    let sample = first_sample(&mut sub)?;
+    let mut first = Some((wall_ns(), sample));
     let mut out = Vec::new();
     for _ in 0..windows {
         let start = Instant::now();

@@ -1,9 +1,9 @@
 //! [`Recorder`]: pipeline messages in, a bag with the Foxglove channels out.
 
 use flatflow_bag::{BagError, BagWriter, BagWriterOptions};
-use flatflow_msgs::checked::{decode_for, Decoded, Refused};
+use flatflow_msgs::checked::{CheckedTopics, Decoded, Refused};
 use flatflow_msgs::derived::{Derived, Deriver};
-use flatflow_msgs::{topics, Checker, RunFacts};
+use flatflow_msgs::RunFacts;
 use std::collections::BTreeMap;
 use std::fmt::Display;
 use std::path::Path;
@@ -133,8 +133,7 @@ pub fn refusals_metadata(stats: &RecorderStats) -> BTreeMap<String, String> {
 /// are recorded ([`Recorder::checking`]); the bag's metadata gets what was refused.
 pub struct Recorder {
     bag: BagWriter,
-    run: Option<RunFacts>,
-    checkers: BTreeMap<&'static str, Checker>,
+    checked: CheckedTopics,
     stats: RecorderStats,
     viz: Deriver,
 }
@@ -149,8 +148,7 @@ impl Recorder {
         options.validate()?;
         Ok(Self {
             bag: BagWriter::create_with(path, metadata, options.bag.clone())?,
-            run: None,
-            checkers: BTreeMap::new(),
+            checked: CheckedTopics::default(),
             stats: RecorderStats::default(),
             viz: Deriver::new(
                 options.path_sample_period_ns,
@@ -162,7 +160,7 @@ impl Recorder {
     /// Checks messages against the facts of the run being recorded (without: ranges and
     /// sequence numbers only).
     pub fn checking(mut self, run: RunFacts) -> Self {
-        self.run = Some(run);
+        self.checked = CheckedTopics::new(Some(run));
         self
     }
 
@@ -171,17 +169,13 @@ impl Recorder {
     /// warning the first time per topic); only a failing bag is an error. True when the
     /// message was recorded.
     pub fn record(&mut self, topic: &str, bytes: &[u8]) -> Result<bool, RecorderError> {
-        let Some(info) = topics::info(topic) else {
+        let Some((info, decoded)) = self.checked.decode(topic, bytes) else {
             self.reject(topic, "unknown topic");
             return Ok(false);
         };
-        let run = self.run;
-        let checker = (self.checkers)
-            .entry(info.name)
-            .or_insert_with(|| Checker::new(info.name, run));
-        let decoded = match decode_for(info.name, bytes, checker) {
-            Some(Ok(decoded)) => decoded,
-            Some(Err(Refused::Implausible(why))) => {
+        let decoded = match decoded {
+            Ok(decoded) => decoded,
+            Err(Refused::Implausible(why)) => {
                 let counts = self.count(topic);
                 counts.implausible += 1;
                 if counts.implausible == 1 {
@@ -189,12 +183,8 @@ impl Recorder {
                 }
                 return Ok(false);
             }
-            Some(Err(err)) => {
+            Err(err) => {
                 self.reject(topic, err);
-                return Ok(false);
-            }
-            None => {
-                self.reject(topic, "no decoder for this topic");
                 return Ok(false);
             }
         };
