@@ -1137,6 +1137,29 @@ mod tests {
         }
     }
 
+    /// The generalization set of the training-seed study (docs/trajectories.md): every file
+    /// passes the check as flown (rows for the table with `-- --nocapture`).
+    #[test]
+    fn the_generalization_set_is_feasible() {
+        for k in 1..=9 {
+            let name = format!("unseen-{k}");
+            let spec = committed(&name);
+            assert_eq!(spec.name, name);
+            let r = report(&name, false);
+            let [tilt, vz, yaw] = r.peak_fractions(&LIMITS).map(|f| 100.0 * f);
+            println!(
+                "| {name} | {} | {} | {:.1} s | {:.3} rad, {tilt:.0} % | {:.2} m/s, {vz:.0} % | {:.2} rad/s, {yaw:.0} % |",
+                if spec.closed { "closed" } else { "open" },
+                spec.waypoints_m.len(),
+                generate(&spec, None, false).duration_s(),
+                r.max_tilt_rad.0,
+                r.max_vz_mps.0,
+                r.max_yaw_rate_radps.0,
+            );
+            assert!(r.feasible, "{name}: {r:?}");
+        }
+    }
+
     #[test]
     fn time_scale_for_limits_makes_test_3_feasible() {
         let spec = committed("test-3");
