@@ -10,6 +10,7 @@ mod resim;
 mod router;
 mod run;
 mod secure;
+mod seeds;
 mod service;
 mod study;
 mod topic;
@@ -73,6 +74,8 @@ enum Command {
     Train(train::TrainArgs),
     /// The experiment grid under several conditions (wind, perturbed vehicles) with a summary.
     Study(study::StudyArgs),
+    /// Training-seed study: K models per architecture, intervals and tests, unseen trajectories.
+    Seeds(seeds::SeedsArgs),
 }
 
 /// One SIGTERM/SIGINT flag for the process, registered once however many flights it runs.
@@ -109,6 +112,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::View(a) => view::main(a),
         Command::Resim(a) => resim::main(a),
         Command::Study(a) => study::main(a),
+        Command::Seeds(a) => seeds::main(a),
     }
 }
 
@@ -164,6 +168,9 @@ mod tests {
             "flatflow trajectory check 3",
             "flatflow experiment --methods fmpc,fmpc-c-densenet --extra-models models/broad --transport inproc",
             "flatflow study config/studies/robustness.toml --only calm,gains --trials 1",
+            "flatflow seeds --k 10 --flight-seeds 3",
+            "flatflow seeds --report-only",
+            "flatflow train --arch dnn --seed 3 --split-seed 1",
         ];
         for line in ok {
             Cli::try_parse_from(line.split_whitespace()).unwrap_or_else(|e| panic!("{line}: {e}"));

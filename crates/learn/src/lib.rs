@@ -13,6 +13,7 @@
 //! No bus, no CLI: bags in, files out.
 #![deny(missing_docs)]
 
+pub mod artifact;
 pub mod dataset;
 pub mod net;
 pub mod norm;
@@ -60,6 +61,14 @@ pub enum LearnError {
     /// The training framework failed.
     #[error("candle: {0}")]
     Candle(#[from] candle_core::Error),
+    /// The exported ONNX model does not load, or computes something else than candle.
+    #[error("export {path}: {reason}")]
+    Export {
+        /// The ONNX file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
     /// The loss plot could not be drawn.
     #[error("plot {path}: {reason}")]
     Plot {

@@ -3,6 +3,8 @@
 //! Every source of randomness (weight initialization, validation split, batch order) comes
 //! from one ChaCha8 generator seeded with [`TrainConfig::seed`]; candle's own generator is
 //! never used. With the same data, seed and thread count the weights are bit-identical.
+//! [`TrainConfig::split_seed`] fixes the split apart from the seed, so that models of several
+//! seeds differ only in initialization and batch order and share one validation set.
 
 use crate::dataset::Sample;
 use crate::features::{INPUT_DIM, OUTPUT_DIM};
@@ -27,8 +29,11 @@ pub struct TrainConfig {
     pub batch: usize,
     /// Adam learning rate (paper: not given; Adam's usual 1e-3).
     pub lr: f64,
-    /// Seed of initialization, split and batch order.
+    /// Seed of initialization and batch order, and of the split unless `split_seed` is set.
     pub seed: u64,
+    /// Seed of the validation split alone (None: `seed`'s). Equal to `seed` it changes nothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub split_seed: Option<u64>,
     /// Fraction of the tuples held out for validation.
     pub val_fraction: f64,
 }
@@ -42,6 +47,7 @@ impl TrainConfig {
             batch: 10,
             lr: 1e-3,
             seed: 1,
+            split_seed: None,
             val_fraction: 0.1,
         }
     }
@@ -244,6 +250,11 @@ pub fn train(
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut order: Vec<usize> = (0..samples.len()).collect();
     order.shuffle(&mut rng);
+    if let Some(split) = cfg.split_seed.filter(|&s| s != cfg.seed) {
+        // `rng` has drawn its own split all the same: seed == split_seed changes nothing
+        order.sort_unstable();
+        order.shuffle(&mut ChaCha8Rng::seed_from_u64(split));
+    }
     let n_val = ((samples.len() as f64 * cfg.val_fraction).round() as usize).max(1);
     let (val_idx, train_idx) = order.split_at(n_val);
     let train_s: Vec<&Sample> = train_idx.iter().map(|&i| &samples[i]).collect();

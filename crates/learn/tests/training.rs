@@ -67,6 +67,52 @@ fn the_same_seed_reproduces_the_weights_bit_for_bit() {
     assert_ne!(a.weights, c.weights);
 }
 
+#[test]
+fn a_split_seed_fixes_the_validation_set_and_equal_to_the_seed_changes_nothing() {
+    let data = synthetic(200);
+    let cfg = TrainConfig {
+        epochs: 2,
+        ..TrainConfig::paper(Arch::Dnn)
+    };
+    let plain = train(&data, &cfg, &mut |_| {}).unwrap();
+    let same = TrainConfig {
+        split_seed: Some(1),
+        ..cfg
+    };
+    assert_eq!(
+        train(&data, &same, &mut |_| {}).unwrap().weights,
+        plain.weights
+    );
+    let val_inputs = |o: &flatflow_learn::TrainOutcome| -> Vec<[f32; 12]> {
+        o.val.iter().map(|s| s.input).collect()
+    };
+    let seed2 = TrainConfig { seed: 2, ..same };
+    let fixed = train(&data, &seed2, &mut |_| {}).unwrap();
+    assert_eq!(
+        val_inputs(&fixed),
+        val_inputs(&plain),
+        "split_seed 1 holds out seed 1's set"
+    );
+    assert_ne!(
+        fixed.weights, plain.weights,
+        "the seed still changes the initialization"
+    );
+    let free = train(
+        &data,
+        &TrainConfig {
+            split_seed: None,
+            ..seed2
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_ne!(
+        val_inputs(&free),
+        val_inputs(&plain),
+        "without it the seed moves the split"
+    );
+}
+
 /// Relative tolerance between candle, tract and the naive forward pass: f32 sums of up to
 /// 162 terms in different orders (candle's gemm, tract's kernels) differ by a few ulps.
 const TOL: f32 = 1e-5;

@@ -149,8 +149,13 @@ impl Deriver {
 /// Republishing the whole path every time made the recording quadratic in the flight's
 /// length (a 314 s flight wrote 1.5 million poses, more than all other messages together);
 /// the trail keeps the cost per publication bounded, and the last publication still
-/// carries the whole path.
+/// carries the whole path (thinned to [`OVERVIEW_POINTS`] for long flights).
 pub const TRAIL_NS: u64 = 30_000_000_000;
+
+/// Most samples the final whole-path publication keeps. Past it every other sample is
+/// dropped and the spacing doubles, so memory stays bounded however long the flight (keeping
+/// every sample grew the logger by 2.2 MiB an hour); 4096 samples are 409.6 s at 10 Hz.
+pub const OVERVIEW_POINTS: usize = 4096;
 
 /// A path decimated to one sample per `sample_period_ns` and published at most once per
 /// `publish_period_ns` (its last [`TRAIL_NS`]), both on the simulated clock, then whole at
@@ -159,7 +164,12 @@ pub const TRAIL_NS: u64 = 30_000_000_000;
 struct PathBuilder {
     sample_period_ns: u64,
     publish_period_ns: u64,
-    points: Vec<(u64, [f64; 3])>,
+    /// The samples of the last [`TRAIL_NS`].
+    trail: std::collections::VecDeque<(u64, [f64; 3])>,
+    /// Every `stride`-th sample since the start, at most [`OVERVIEW_POINTS`].
+    overview: Vec<(u64, [f64; 3])>,
+    stride: usize,
+    samples: usize,
     next_sample_ns: u64,
     next_publish_ns: u64,
     unpublished: bool,
@@ -171,7 +181,10 @@ impl PathBuilder {
         Self {
             sample_period_ns,
             publish_period_ns,
-            points: Vec::new(),
+            trail: Default::default(),
+            overview: Vec::new(),
+            stride: 1,
+            samples: 0,
             next_sample_ns: 0,
             next_publish_ns: 0,
             unpublished: false,
@@ -184,29 +197,50 @@ impl PathBuilder {
         if stamp_ns < self.next_sample_ns {
             return None;
         }
-        self.points.push((stamp_ns, pos_m));
+        self.keep(stamp_ns, pos_m);
         self.next_sample_ns = next_multiple(stamp_ns, self.sample_period_ns);
         self.unpublished = true;
         if stamp_ns < self.next_publish_ns {
             return None;
         }
         self.next_publish_ns = next_multiple(stamp_ns, self.publish_period_ns);
+        self.unpublished = false;
+        let trail: Vec<_> = self.trail.iter().copied().collect();
+        Some(viz::path(viz::WORLD_FRAME, stamp_ns, &trail))
+    }
+
+    /// Adds a sample to the trail (dropping what is older than [`TRAIL_NS`]) and, every
+    /// `stride`-th, to the overview (thinning it when full).
+    fn keep(&mut self, stamp_ns: u64, pos_m: [f64; 3]) {
         let from = stamp_ns.saturating_sub(TRAIL_NS);
-        self.publish(stamp_ns, self.points.partition_point(|&(t, _)| t < from))
+        while self.trail.front().is_some_and(|&(t, _)| t < from) {
+            self.trail.pop_front();
+        }
+        self.trail.push_back((stamp_ns, pos_m));
+        if self.samples.is_multiple_of(self.stride) {
+            if self.overview.len() == OVERVIEW_POINTS {
+                self.overview = self.overview.iter().step_by(2).copied().collect();
+                self.stride *= 2;
+            }
+            if self.samples.is_multiple_of(self.stride) {
+                self.overview.push((stamp_ns, pos_m));
+            }
+        }
+        self.samples += 1;
     }
 
-    /// The whole path stamped at its last sample, if it has samples not yet published.
+    /// The whole path (its overview and the last sample) stamped at its last sample, if it
+    /// has samples not yet published.
     fn finish(&mut self) -> Option<Path> {
-        let &(last_ns, _) = self.points.last()?;
-        self.publish(last_ns, 0)
-    }
-
-    /// The points from index `first` on, stamped `stamp_ns`, if any sample is new.
-    fn publish(&mut self, stamp_ns: u64, first: usize) -> Option<Path> {
+        let &last = self.trail.back()?;
         if !std::mem::take(&mut self.unpublished) {
             return None;
         }
-        Some(viz::path(viz::WORLD_FRAME, stamp_ns, &self.points[first..]))
+        let mut points = self.overview.clone();
+        if points.last().map(|p| p.0) != Some(last.0) {
+            points.push(last);
+        }
+        Some(viz::path(viz::WORLD_FRAME, last.0, &points))
     }
 }
 
@@ -245,7 +279,7 @@ mod tests {
         for t in [0, 30, 99, 100, 250, 240, 260, 399, 400] {
             path.push(t * MS, [0.0; 3]);
         }
-        let stamps: Vec<u64> = path.points.iter().map(|&(t, _)| t / MS).collect();
+        let stamps: Vec<u64> = path.overview.iter().map(|&(t, _)| t / MS).collect();
         assert_eq!(stamps, [0, 100, 250, 399, 400]);
     }
 
@@ -267,6 +301,23 @@ mod tests {
             "a sample due, no publication"
         );
         assert_eq!(path.finish().unwrap().poses.len(), 452);
+    }
+
+    #[test]
+    fn a_long_flight_keeps_a_bounded_overview_that_ends_at_the_last_sample() {
+        let mut path = PathBuilder::new(100 * MS, 1000 * MS);
+        let n = 3 * OVERVIEW_POINTS as u64 + 5;
+        for k in 0..n {
+            path.push(k * 100 * MS, [k as f64, 0.0, 0.0]);
+        }
+        assert!(path.trail.len() <= 301 && path.overview.len() <= OVERVIEW_POINTS);
+        let whole = path.finish().unwrap();
+        let x: Vec<f64> = whole.poses.iter().map(|p| p.pose.position.x).collect();
+        // Thinned twice: every 4th sample from the start, then the last one.
+        assert_eq!(x[..3], [0.0, 4.0, 8.0]);
+        assert_eq!(*x.last().unwrap(), (n - 1) as f64);
+        assert!(x.windows(2).all(|w| w[1] > w[0]), "in time order");
+        assert!(x.len() > OVERVIEW_POINTS / 2 && x.len() <= OVERVIEW_POINTS + 1);
     }
 
     #[test]

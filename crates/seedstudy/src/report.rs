@@ -1,0 +1,341 @@
+//! `README.md` (verdicts, per-trajectory tables, models) and one plot per trajectory.
+
+use crate::analysis::{Analysis, Comparison, Pooled, Verdict};
+use crate::stats::{holm, MeanCi};
+use crate::{plot, Controller, Method, Shaper, StudyData, StudyError};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Writes `README.md`, `analysis.json` and `<trajectory>.svg` into `out`; returns the README.
+pub fn write(data: &StudyData, out: &Path) -> Result<PathBuf, StudyError> {
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| StudyError::Io { path, source }
+    };
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let a = Analysis::of(data);
+    for t in trajectories(data) {
+        let groups: Vec<_> = a.groups.iter().filter(|g| &g.trajectory == t).collect();
+        if groups.is_empty() {
+            continue; // nothing flew: the report says so in its table
+        }
+        let title = format!("{t}: RMS per method (points: seeds; bar: mean and 95 % interval)");
+        plot::trajectory(&out.join(format!("{t}.svg")), &title, &groups)?;
+    }
+    let json = out.join("analysis.json");
+    let text = serde_json::to_string_pretty(&a).expect("an analysis serializes");
+    std::fs::write(&json, text + "\n").map_err(io(&json))?;
+    let readme = out.join("README.md");
+    std::fs::write(&readme, markdown(data, &a)).map_err(io(&readme))?;
+    Ok(readme)
+}
+
+fn trajectories(data: &StudyData) -> impl Iterator<Item = &String> {
+    data.plan.test.iter().chain(&data.plan.unseen)
+}
+
+/// The report's text.
+pub fn markdown(data: &StudyData, a: &Analysis) -> String {
+    let mut md = String::from(
+        "# Is DenseNet really better than the DNN? Training seeds, intervals, unseen trajectories\n\n",
+    );
+    header(&mut md, data);
+    verdicts(&mut md, data, a);
+    md += "\n## Per trajectory\n\n";
+    md +=
+        "Mean, sample sd and 95 % t interval of the RMS error (eq. 32, 7 Hz, m). Shaped methods: \
+one value per training seed (the mean of its flights); unshaped: one per flight seed. \
+Windows: reference windows the shaper changed / gave back raw, over all flights.\n";
+    for t in trajectories(data) {
+        trajectory_section(&mut md, a, t);
+    }
+    shapers_section(&mut md, a);
+    models_section(&mut md, data);
+    md
+}
+
+fn header(md: &mut String, data: &StudyData) {
+    let p = &data.plan;
+    let s = &data.seconds;
+    let _ = writeln!(
+        md,
+        "Written by `{}` in {:.1} min on this machine (collecting the data set {:.0} s, training {:.0} s, \
+{} flights and their analysis {:.0} s). Data: `study.json` (every flight), `analysis.json` (every number \
+below).\n",
+        data.command,
+        s.total_s / 60.0,
+        s.collect_s,
+        s.train_s,
+        data.flights.len(),
+        s.fly_s
+    );
+    let _ = writeln!(
+        md,
+        "- **Models**: {} per architecture, training seeds {} (5 x 30 ReLU, {} epochs, batch 10, Adam \
+1e-3: the paper's configuration when the epochs are 60), all on the data set `{}` ({} tuples) with one validation split (split seed {}) \
+shared by every model: the seeds differ in initial weights and batch order only.\n\
+- **Flights**: every method on every trajectory with flight seeds {} (sensor noise and gusts), the same \
+seeds for every model, in-process lock-step pipeline.\n\
+- **Trajectories**: the paper's test set ({}) and the generalization set ({}), chosen and committed \
+before any flight on them (see docs/trajectories.md).\n\
+- **Intervals**: 95 % Student t over the training seeds (n = {}). An unshaped method has no training \
+seed: its interval is over the flight seeds (n = {}) and shows flight noise only. A comparison with an \
+unshaped method uses its mean over the same flight seeds as a fixed baseline.\n\
+- **Verdicts**: *better* / *worse* when the 95 % interval of the difference excludes 0, else *no \
+detectable difference* at this sample size. The intervals are not adjusted for the number of \
+comparisons; the Holm columns are: in the per-trajectory tables, p of the paired t-test adjusted \
+over every DenseNet - DNN row of the study (all trajectories, both controllers), resp. every row of \
+the table of each shaper against its controller; in the pooled tables, over the rows of the table. \
+Wilcoxon: the \
+exact signed-rank test of the same differences (no normality assumed).\n",
+        p.training_seeds.len(),
+        seeds(&p.training_seeds),
+        data.epochs,
+        data.dataset.0,
+        data.dataset.1,
+        data.split_seed,
+        seeds(&p.flight_seeds),
+        p.test.join(", "),
+        p.unseen.join(", "),
+        p.training_seeds.len(),
+        p.flight_seeds.len(),
+    );
+}
+
+fn seeds(s: &[u64]) -> String {
+    match (s.first(), s.last()) {
+        (Some(a), Some(b)) if s.len() > 2 && s.windows(2).all(|w| w[1] == w[0] + 1) => {
+            format!("{a}-{b}")
+        }
+        _ => s.iter().map(u64::to_string).collect::<Vec<_>>().join(", "),
+    }
+}
+
+/// The pooled sets: the paper's trajectories 1-2, its trajectory 3, the generalization set.
+fn pooled_sets(data: &StudyData) -> Vec<(String, Vec<String>)> {
+    let (one_two, rest): (Vec<String>, Vec<String>) = data
+        .plan
+        .test
+        .iter()
+        .cloned()
+        .partition(|t| t == "test-1" || t == "test-2");
+    [
+        (
+            "test-1, test-2 (the paper's 3-4 % claim)".to_string(),
+            one_two,
+        ),
+        (rest.join(", "), rest),
+        ("generalization set".to_string(), data.plan.unseen.clone()),
+    ]
+    .into_iter()
+    .filter(|(_, v)| !v.is_empty())
+    .collect()
+}
+
+fn verdicts(md: &mut String, data: &StudyData, a: &Analysis) {
+    md.push_str(
+        "## Verdicts\n\nPooled over a set of trajectories: per training seed the mean over the set of \
+100 (a - b) / mean(b), then its mean and 95 % interval over the seeds (negative: a has the lower error); \
+p: t-test of a zero mean; Holm: adjusted over the rows of the table.\n",
+    );
+    let m = |controller, shaper| Method { controller, shaper };
+    let controllers = [Controller::Fmpc, Controller::FmpcC];
+    let dense: Vec<(Method, Method)> = controllers
+        .iter()
+        .map(|&c| (m(c, Some(Shaper::Densenet)), m(c, Some(Shaper::Dnn))))
+        .collect();
+    let shaped: Vec<(Method, Method)> = controllers
+        .iter()
+        .flat_map(|&c| Shaper::ALL.map(|s| (m(c, Some(s)), m(c, None))))
+        .collect();
+    for (title, pairs) in [
+        ("DenseNet against DNN", dense),
+        ("Each shaper against its controller alone", shaped),
+    ] {
+        let _ = writeln!(md, "\n### {title}\n");
+        md.push_str("| a | b | trajectories | a - b, % of b [95 % interval] | p | Holm p | verdict |\n|---|---|---|---:|---:|---:|---|\n");
+        let rows: Vec<(String, usize, Pooled)> = pairs
+            .iter()
+            .flat_map(|&(x, y)| {
+                pooled_sets(data)
+                    .into_iter()
+                    .filter_map(move |(name, set)| Some((name, set.len(), a.pooled(&set, x, y)?)))
+            })
+            .collect();
+        let holm_p = holm(&rows.iter().map(|r| r.2.p).collect::<Vec<_>>());
+        for ((name, wanted, p), h) in rows.iter().zip(holm_p) {
+            pooled_row(md, name, *wanted, p, h);
+        }
+    }
+}
+
+fn pooled_row(md: &mut String, set: &str, wanted: usize, p: &Pooled, holm_p: f64) {
+    let only = if p.trajectories.len() == wanted {
+        String::new()
+    } else {
+        format!(" (only {})", p.trajectories.join(", "))
+    };
+    let _ = writeln!(
+        md,
+        "| {} | {} | {set}{only} | {:+.1} [{:+.1}, {:+.1}] | {} | {} | {} |",
+        p.a.label(),
+        p.b.label(),
+        p.pct.mean,
+        p.pct.lo,
+        p.pct.hi,
+        pval(p.p),
+        pval(holm_p),
+        verdict(p.verdict, p.a, p.pct.n)
+    );
+}
+
+/// A p-value to three places, "< 0.001" below.
+fn pval(p: f64) -> String {
+    if p < 0.001 {
+        "< 0.001".into()
+    } else {
+        format!("{p:.3}")
+    }
+}
+
+fn verdict(v: Verdict, a: Method, n: usize) -> String {
+    match v {
+        Verdict::Better => format!("{} better", a.label()),
+        Verdict::Worse => format!("{} worse", a.label()),
+        Verdict::NoDifference => format!("no detectable difference (n = {n})"),
+    }
+}
+
+/// "mean [lo, hi]", or the mean alone when one value gives no interval.
+fn ci(c: &MeanCi) -> String {
+    match c.n {
+        1 => format!("{:.4} (n = 1)", c.mean),
+        _ => format!("{:.4} [{:.4}, {:.4}]", c.mean, c.lo, c.hi),
+    }
+}
+
+fn trajectory_section(md: &mut String, a: &Analysis, t: &str) {
+    let _ = writeln!(
+        md,
+        "\n### {t}\n\n![{t}]({t}.svg)\n\n| method | n | mean [95 % interval] | sd | min | max | windows shaped / raw |\n|---|---:|---:|---:|---:|---:|---:|"
+    );
+    for g in a.groups.iter().filter(|g| g.trajectory == t) {
+        let (lo, hi) = g
+            .points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                (l.min(p.1), h.max(p.1))
+            });
+        let windows = match g.method.shaper {
+            Some(_) => format!("{} / {}", g.windows.0, g.windows.1),
+            None => "-".into(),
+        };
+        let incomplete = match (g.incomplete, g.failed) {
+            (0, 0) => String::new(),
+            (k, 0) => format!(" ({k} flights incomplete)"),
+            (k, f) => format!(" ({k} flights incomplete, {f} without RMS, left out)"),
+        };
+        let _ = writeln!(
+            md,
+            "| {}{incomplete} | {} | {} | {:.4} | {lo:.4} | {hi:.4} | {windows} |",
+            g.method.label(),
+            g.ci.n,
+            ci(&g.ci),
+            g.ci.sd
+        );
+    }
+    md.push('\n');
+    comparison_table(
+        md,
+        a.dense_vs_dnn.iter().filter(|c| c.trajectory == t),
+        false,
+    );
+}
+
+fn comparison_table<'a>(md: &mut String, rows: impl Iterator<Item = &'a Comparison>, with_t: bool) {
+    md.push_str(if with_t { "| trajectory " } else { "" });
+    md.push_str(
+        "| a - b | mean, m | % of b [95 % interval] | t | p | Holm p | Wilcoxon p | verdict |\n",
+    );
+    md.push_str(if with_t { "|---" } else { "" });
+    md.push_str("|---|---:|---:|---:|---:|---:|---:|---|\n");
+    for c in rows {
+        if with_t {
+            let _ = write!(md, "| {} ", c.trajectory);
+        }
+        let _ = writeln!(
+            md,
+            "| {} - {} | {:+.4} | {:+.1} [{:+.1}, {:+.1}] | {:.2} | {} | {} | {} | {} |",
+            c.a.label(),
+            c.b.label(),
+            c.paired.diff.mean,
+            c.pct.0,
+            c.pct.1,
+            c.pct.2,
+            c.paired.t,
+            pval(c.paired.p),
+            pval(c.holm_p),
+            pval(c.wilcoxon.p),
+            verdict(c.verdict, c.a, c.paired.diff.n)
+        );
+    }
+}
+
+fn shapers_section(md: &mut String, a: &Analysis) {
+    md.push_str("\n## Each shaper against its controller alone\n\n");
+    comparison_table(md, a.shaper_vs_base.iter(), true);
+}
+
+fn models_section(md: &mut String, data: &StudyData) {
+    md.push_str(
+        "\n## The models\n\nValidation RMSE (m, de-normalized) on the shared held-out split, and the \
+training time. Best on validation per architecture in bold (never chosen on a test or unseen \
+trajectory).\n\n| seed |",
+    );
+    for s in Shaper::ALL {
+        let _ = write!(md, " {} val RMSE | {} train s |", s.label(), s.label());
+    }
+    md.push_str("\n|---:|");
+    md.push_str(&"---:|---:|".repeat(Shaper::ALL.len()));
+    md.push('\n');
+    let best = |s: Shaper| {
+        data.models
+            .iter()
+            .filter(|m| m.shaper == s)
+            .min_by(|a, b| a.val_rmse_m.total_cmp(&b.val_rmse_m))
+            .map(|m| m.seed)
+    };
+    for &seed in &data.plan.training_seeds {
+        let _ = write!(md, "| {seed} |");
+        for s in Shaper::ALL {
+            match data.models.iter().find(|m| m.shaper == s && m.seed == seed) {
+                Some(m) => {
+                    let v = format!("{:.5}", m.val_rmse_m);
+                    let v = if best(s) == Some(seed) {
+                        format!("**{v}**")
+                    } else {
+                        v
+                    };
+                    let c = if m.committed { " (committed)" } else { "" };
+                    let _ = write!(md, " {v}{c} | {:.1} |", m.train_seconds);
+                }
+                None => md.push_str(" - | - |"),
+            }
+        }
+        md.push('\n');
+    }
+    for s in Shaper::ALL {
+        let mine: Vec<_> = data.models.iter().filter(|m| m.shaper == s).collect();
+        if let Some(c) = mine.iter().find(|m| m.committed) {
+            let rank = 1 + mine.iter().filter(|m| m.val_rmse_m < c.val_rmse_m).count();
+            let _ = writeln!(
+                md,
+                "\nThe committed `models/{}.onnx` is seed {} of this study (the same weights' hash), \
+{rank} of {} on validation.",
+                s.file_stem(),
+                c.seed,
+                mine.len()
+            );
+        }
+    }
+}
