@@ -75,7 +75,7 @@ fn a_small_study_writes_its_report_reuses_its_models_and_rebuilds_from_its_data(
     assert!(s
         .flights
         .iter()
-        .all(|f| f.rms_m.is_finite() && f.rms_m > 0.0));
+        .all(|f| f.rms_m.is_some_and(|r| r.is_finite() && r > 0.0)));
     let shaped = s.flights.iter().filter(|f| f.method.shaper.is_some());
     assert!(shaped
         .clone()

@@ -5,10 +5,11 @@
 use super::collect::CollectArgs;
 use super::run::{fly, FlightArgs};
 use super::service::TransportArg;
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, FromArgMatches as _};
 use flatflow::setup::build;
-use flatflow_analysis::{analyze_bag, AnalyzeOptions};
+use flatflow_analysis::{analyze_bag, AnalyzeOptions, RunMetrics};
+use flatflow_core::config::RunConfig;
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_learn::artifact::{self, ModelInfo, Provenance};
 use flatflow_learn::{train, Arch, Dataset, TrainConfig};
@@ -114,6 +115,14 @@ pub fn main(a: SeedsArgs) -> Result<()> {
     data.write(&json)?;
     println!("flights: {}", json.display());
     println!("report: {}", report::write(&data, &a.out)?.display());
+    let failed = data.flights.iter().filter(|f| f.error.is_some()).count();
+    if failed > 0 {
+        bail!(
+            "{failed} of {} flights failed (their errors are in {}; the report leaves them out)",
+            data.flights.len(),
+            json.display()
+        );
+    }
     Ok(())
 }
 
@@ -247,7 +256,9 @@ fn train_one(a: &SeedsArgs, ds: &Dataset, shaper: Shaper, seed: u64) -> Result<(
     Ok((saved.info, secs))
 }
 
-/// Flies every cell of the plan in-process and analyses its bag.
+/// Flies every cell of the plan in-process and analyses its bag. A flight that fails is
+/// recorded with its error (and no RMS) and the study goes on: one crash does not cost the
+/// other flights.
 fn fly_all(a: &SeedsArgs, plan: &Plan) -> Result<Vec<Flight>> {
     let cells = plan.cells();
     let bar = ProgressBar::new(cells.len() as u64).with_style(
@@ -261,35 +272,54 @@ fn fly_all(a: &SeedsArgs, plan: &Plan) -> Result<Vec<Flight>> {
         let cfg = build(&choice(a, c))?;
         let what = format!("{} on {} seed {}", cfg.label, c.trajectory, c.flight_seed);
         bar.set_message(what.clone());
-        let name = format!(
-            "{}-{}-t{}-f{}.mcap",
-            c.trajectory,
-            c.method.label().replace('+', "-"),
-            c.training_seed.unwrap_or(0),
-            c.flight_seed
-        );
-        let bag = bags.join(name);
-        fly(&cfg, &bag, TransportArg::Inproc, &a.flight).with_context(|| what.clone())?;
-        let m = analyze_bag(&bag, &AnalyzeOptions::default())
-            .with_context(|| format!("analysing {what}"))?
-            .metrics;
-        if !a.keep_bags {
-            std::fs::remove_file(&bag).with_context(|| format!("removing {}", bag.display()))?;
-        }
-        flights.push(Flight {
+        let mut flight = Flight {
             trajectory: c.trajectory.clone(),
             method: c.method,
             training_seed: c.training_seed,
             flight_seed: c.flight_seed,
-            rms_m: Some(m.rms_7hz).filter(|r| r.is_finite()),
-            shaped_windows: m.shaped_windows,
-            shaper_fallbacks: m.shaper_fallbacks,
-            incomplete: m.incomplete(),
-        });
+            rms_m: None,
+            shaped_windows: 0,
+            shaper_fallbacks: 0,
+            incomplete: false,
+            error: None,
+        };
+        match fly_one(a, &cfg, &bags.join(bag_name(c))) {
+            Ok(m) => {
+                flight.rms_m = Some(m.rms_7hz).filter(|r| r.is_finite());
+                flight.shaped_windows = m.shaped_windows;
+                flight.shaper_fallbacks = m.shaper_fallbacks;
+                flight.incomplete = m.incomplete();
+            }
+            Err(e) => {
+                bar.println(format!("{what}: {e:#}"));
+                flight.error = Some(format!("{e:#}"));
+            }
+        }
+        flights.push(flight);
         bar.inc(1);
     }
     bar.finish_with_message("flights done");
     Ok(flights)
+}
+
+fn bag_name(c: &Cell) -> String {
+    format!(
+        "{}-{}-t{}-f{}.mcap",
+        c.trajectory,
+        c.method.label().replace('+', "-"),
+        c.training_seed.unwrap_or(0),
+        c.flight_seed
+    )
+}
+
+/// One flight and the metrics of its bag (removed unless --keep-bags).
+fn fly_one(a: &SeedsArgs, cfg: &RunConfig, bag: &Path) -> Result<RunMetrics> {
+    fly(cfg, bag, TransportArg::Inproc, &a.flight)?;
+    let m = analyze_bag(bag, &AnalyzeOptions::default()).context("analysing its bag")?;
+    if !a.keep_bags {
+        std::fs::remove_file(bag).with_context(|| format!("removing {}", bag.display()))?;
+    }
+    Ok(m.metrics)
 }
 
 /// The run choice of one cell.

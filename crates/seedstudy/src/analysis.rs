@@ -277,6 +277,7 @@ mod tests {
             shaped_windows: 10,
             shaper_fallbacks: 0,
             incomplete: false,
+            error: None,
         }
     }
 

@@ -202,6 +202,9 @@ pub struct Flight {
     pub shaper_fallbacks: usize,
     /// The bag ended before the trajectory did.
     pub incomplete: bool,
+    /// Why the flight or its analysis failed (then `rms_m` is None).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
 }
 
 /// One trained model.

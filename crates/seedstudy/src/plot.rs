@@ -46,6 +46,8 @@ fn draw(path: &Path, title: &str, groups: &[&Group]) -> Result<(), Box<dyn std::
         .disable_x_mesh()
         .x_labels(2 * n + 1)
         .x_label_formatter(&name)
+        .y_labels(12)
+        .y_label_formatter(&|v| format!("{v:.3}"))
         .y_desc("RMS error (eq. 32, 7 Hz), m, log scale")
         .draw()?;
     for (i, g) in groups.iter().enumerate() {

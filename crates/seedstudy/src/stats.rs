@@ -251,6 +251,7 @@ mod tests {
     /// R: `wilcox.test(x, y, paired = TRUE)` on the example of its help page (Hollander and
     /// Wolfe's depression scores): V = 40, p-value = 0.03906.
     #[test]
+    #[allow(clippy::approx_constant)] // 3.14 is a score of the data set, not pi
     fn the_signed_rank_test_matches_r_and_a_hand_count() {
         let x = [1.83, 0.50, 1.62, 2.48, 1.68, 1.88, 1.55, 3.06, 1.30];
         let y = [0.878, 0.647, 0.598, 2.05, 1.06, 1.29, 1.06, 3.14, 1.29];
