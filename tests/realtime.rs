@@ -1,7 +1,8 @@
 //! Real-time mode across processes, over zenoh and over iceoryx2: the controller process is
 //! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
 //! the gap, and hand control back to a restarted controller. A stand-in controller that answers
-//! after a known delay shows when a command is applied.
+//! after a known delay shows when a command is applied. `--rt-priority` puts every service
+//! process under SCHED_FIFO.
 
 mod common;
 
@@ -202,4 +203,70 @@ fn a_command_is_applied_from_the_physics_step_after_it_arrives() {
         (0..=step_ns).contains(&waited),
         "median from received to applied {waited} ns, one physics step is {step_ns} ns"
     );
+}
+
+/// (parent pid, SCHED policy, real-time priority) of a process, from /proc/PID/stat
+/// (fields 4, 41 and 40; counted after the command name, which may hold spaces).
+fn sched_of(pid: u32) -> Option<(u32, u32, u32)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let field = |n: usize| rest.get(n - 3)?.parse::<u32>().ok();
+    Some((field(4)?, field(41)?, field(40)?))
+}
+
+fn children_of(pid: u32) -> Vec<(u32, u32, u32)> {
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    dir.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<u32>().ok())
+        .filter_map(|p| sched_of(p).filter(|s| s.0 == pid).map(|s| (p, s.1, s.2)))
+        .collect()
+}
+
+#[test]
+fn rt_priority_puts_every_service_process_under_sched_fifo() {
+    const SCHED_FIFO: u32 = 1;
+    let dir = tmp();
+    let bag = bag_in(&dir, "fifo.mcap");
+    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))
+        .args([
+            "run",
+            "--realtime",
+            "--rt-priority",
+            "7",
+            "--controller",
+            "pd",
+        ])
+        .args(["--trajectory", &short_trajectory(), "--settle", "1"])
+        .args([
+            "--transport",
+            "iceoryx2",
+            "--bag",
+            bag.to_str().unwrap(),
+            "--json",
+        ])
+        .args(["--report", dir.path().join("report").to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("flatflow run starts");
+    // All six services at once, seen while the flight runs (polled, at most 200 looks).
+    let mut seen = Vec::new();
+    for _ in 0..200 {
+        seen = children_of(run.id());
+        if seen.len() >= 6 || run.try_wait().ok().flatten().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = run.wait_with_output().expect("flatflow run ends");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(seen.len(), 6, "six service processes: {seen:?}");
+    for (pid, policy, prio) in seen {
+        assert_eq!((policy, prio), (SCHED_FIFO, 7), "process {pid}");
+    }
 }

@@ -176,6 +176,17 @@ mod tests {
             Cli::try_parse_from(line.split_whitespace()).unwrap_or_else(|e| panic!("{line}: {e}"));
         }
         assert!(Cli::try_parse_from(["flatflow", "run", "--controller", "lqr"]).is_err());
+        for bad in [
+            ["--realtime", "--rt-priority", "0"],
+            ["--realtime", "--rt-priority", "100"],
+        ] {
+            assert!(Cli::try_parse_from(["flatflow", "run"].into_iter().chain(bad)).is_err());
+        }
+        assert!(
+            Cli::try_parse_from(["flatflow", "run", "--rt-priority", "10"]).is_err(),
+            "a priority needs --realtime"
+        );
+        Cli::try_parse_from(["flatflow", "run", "--realtime", "--rt-priority", "10"]).unwrap();
         assert!(
             Cli::try_parse_from(["flatflow", "analyze"]).is_err(),
             "analyze needs a bag"

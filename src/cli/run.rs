@@ -283,6 +283,7 @@ pub fn fly_watched(
 ) -> Result<f64> {
     let interrupted = super::interrupt_flag()?;
     let options = flight.service_options()?;
+    flight.timing.apply_priority()?;
     if transport == TransportArg::Zenoh && live.wanted() {
         // Before the view's threads exist: zenoh reads its runtime's size once.
         super::service::zenoh_on_one_thread(false, options.realtime.is_none());

@@ -112,9 +112,24 @@ pub struct TimingArgs {
     /// Real time: hold hover once the newest command is this many ticks old.
     #[arg(long, env = "FLATFLOW_MAX_COMMAND_AGE", default_value_t = 3)]
     pub max_command_age: u32,
+    /// Real time: run under SCHED_FIFO at this priority (1-99; needs root or CAP_SYS_NICE).
+    /// `run` sets it before starting the services, which inherit it.
+    #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
+          value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_priority: Option<u8>,
 }
 
 impl TimingArgs {
+    /// Puts this process under SCHED_FIFO if --rt-priority asks for it (before it starts any
+    /// thread or child, which inherit it).
+    pub fn apply_priority(&self) -> Result<()> {
+        if let Some(p) = self.rt_priority {
+            flatflow_service::set_realtime_priority(p)?;
+            tracing::info!("SCHED_FIFO priority {p}");
+        }
+        Ok(())
+    }
+
     /// The service options these arguments describe.
     pub fn options(&self) -> Result<ServiceOptions> {
         let within = |what: &str, v: f64, lo: f64, hi: f64| {
@@ -195,6 +210,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     });
     let transport: Transport = a.bus.transport.into();
     let service = a.timing.options()?;
+    a.timing.apply_priority()?;
     if transport == Transport::Zenoh {
         zenoh_on_one_thread(a.bus.tls.is_some(), service.realtime.is_none());
     }

@@ -1,12 +1,14 @@
 //! What every flatflow service shares: its endpoints made through the registry, counted for
 //! the end-of-run report and checked for plausibility on receipt ([`Endpoints`]), the run's
 //! facts those checks use, conversions between bus messages and the maths types, the
-//! lock-step timeout and the common error type.
+//! lock-step timeout, real-time scheduling and the common error type.
 #![deny(missing_docs)]
 
 mod endpoints;
+mod priority;
 
 pub use endpoints::{Checked, Counted, Endpoints};
+pub use priority::{realtime_priority, set_realtime_priority, PRIORITY_RANGE};
 
 use flatflow_bus::BusError;
 use flatflow_core::config::RunConfig;
@@ -107,6 +109,14 @@ pub enum ServiceError {
         service: &'static str,
         /// What is wrong.
         what: String,
+    },
+    /// Real-time scheduling was asked for and refused.
+    #[error("SCHED_FIFO priority {priority}: {reason} (it needs root or CAP_SYS_NICE)")]
+    Priority {
+        /// The priority asked for.
+        priority: u8,
+        /// What the system said.
+        reason: String,
     },
 }
 

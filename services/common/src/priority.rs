@@ -1,0 +1,67 @@
+//! Real-time scheduling of a service process: SCHED_FIFO at a chosen priority, so that the
+//! pipeline's wake-ups are not queued behind other work on a small machine (BENCHMARKS.md,
+//! "Real time": the iceoryx2 p99 to the plant fell from 1.27 to 0.32-0.47 ms). Set on the
+//! calling thread before any other is started: threads and child processes inherit it.
+
+use crate::ServiceError;
+use thread_priority::{
+    set_thread_priority_and_policy, thread_native_id, thread_schedule_policy_param,
+    RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+};
+
+/// Lowest and highest SCHED_FIFO priority Linux accepts.
+pub const PRIORITY_RANGE: std::ops::RangeInclusive<u8> = 1..=99;
+
+/// Puts the calling thread (and what it starts from now on) under SCHED_FIFO at `priority`.
+pub fn set_realtime_priority(priority: u8) -> Result<(), ServiceError> {
+    let err = |reason: String| ServiceError::Priority { priority, reason };
+    if !PRIORITY_RANGE.contains(&priority) {
+        return Err(err(format!(
+            "outside {}..={}",
+            PRIORITY_RANGE.start(),
+            PRIORITY_RANGE.end()
+        )));
+    }
+    let value = ThreadPriorityValue::try_from(priority).map_err(err)?;
+    let fifo = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+    set_thread_priority_and_policy(
+        thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        fifo,
+    )
+    .map_err(|e| err(format!("{e:?}")))
+}
+
+/// The calling thread's SCHED_FIFO priority, None under another policy.
+pub fn realtime_priority() -> Option<u8> {
+    let fifo = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+    match thread_schedule_policy_param(thread_native_id()) {
+        Ok((policy, params)) if policy == fifo => u8::try_from(params.sched_priority).ok(),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_priority_is_set_on_the_calling_thread_or_refused_with_the_reason() {
+        assert!(set_realtime_priority(0)
+            .unwrap_err()
+            .to_string()
+            .contains("outside 1..=99"));
+        // In a thread of its own: the test harness's threads keep their policy.
+        let seen = std::thread::spawn(|| match set_realtime_priority(5) {
+            Ok(()) => Ok(realtime_priority()),
+            Err(e) => Err(e.to_string()),
+        })
+        .join()
+        .unwrap();
+        match seen {
+            Ok(p) => assert_eq!(p, Some(5)),
+            Err(e) => assert!(e.contains("CAP_SYS_NICE"), "{e}"), // not privileged here
+        }
+        assert_eq!(realtime_priority(), None, "the harness thread is unchanged");
+    }
+}
