@@ -49,6 +49,8 @@ pub struct RunChoice {
     pub wind: Option<[f64; 3]>,
     /// Gust standard deviation override, m/s.
     pub gusts: Option<f64>,
+    /// Physics (RK4) rate override, Hz: real time applies commands at this step.
+    pub physics_hz: Option<f64>,
     /// Directory of the learned shapers' models (`<dir>/<shaper>.onnx`) instead of
     /// `models/`; its name is appended to the label ("FMPC+DNN (broad)").
     pub models_dir: Option<PathBuf>,
@@ -72,6 +74,7 @@ impl Default for RunChoice {
             label: None,
             wind: None,
             gusts: None,
+            physics_hz: None,
             models_dir: None,
         }
     }
@@ -116,6 +119,10 @@ pub fn build(choice: &RunChoice) -> Result<RunConfig> {
     }
     if let Some(g) = choice.gusts {
         vehicle.wind.gust_std_mps = g;
+    }
+    if let Some(h) = choice.physics_hz {
+        vehicle.physics_hz = h;
+        vehicle.validate().context("--physics-hz")?;
     }
     let model_path = choice
         .model

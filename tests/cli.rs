@@ -63,7 +63,7 @@ fn run_json_then_analyze_the_bag() {
 
 #[test]
 fn bad_input_gives_a_clear_error_and_exit_code() {
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 9] = [
         (
             &["run", "--trajectory", "/nonexistent/t.toml"],
             "cannot read /nonexistent/t.toml",
@@ -71,6 +71,14 @@ fn bad_input_gives_a_clear_error_and_exit_code() {
         (&["run", "--vehicle", "Cargo.toml"], "vehicle file"),
         (&["analyze", "/nonexistent.mcap"], "nonexistent.mcap"),
         (&["run", "--wind", "1,2"], "three comma-separated numbers"),
+        (
+            &["run", "--physics-hz", "150"],
+            "must be in [200, 10000] Hz",
+        ),
+        (
+            &["run", "--physics-hz", "450"],
+            "physics_hz must be a whole multiple of it",
+        ),
         (
             &["run", "--shaper", "dnn", "--models", "/nonexistent"],
             "shaper model /nonexistent/dnn.onnx (from --models)",
@@ -158,5 +166,26 @@ vehicle = "vehicles/ardrone-drag.toml"
     assert!(
         fmpc_rms[0] != fmpc_rms[1] && fmpc_rms[0] != fmpc_rms[2],
         "conditions must change the flight: {fmpc_rms:?}"
+    );
+}
+
+#[test]
+fn physics_hz_sets_the_vehicles_step_in_the_run_file() {
+    let toml = |extra: &[&str]| {
+        let out = flatflow().arg("config").args(extra).output().unwrap();
+        succeeded(&out);
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let line = |t: &str| {
+        t.lines()
+            .find(|l| l.trim_start().starts_with("physics_hz"))
+            .map(str::to_owned)
+    };
+    assert_eq!(line(&toml(&[])).as_deref(), Some("physics_hz = 400.0"));
+    let fast = toml(&["--physics-hz", "4000"]);
+    assert_eq!(
+        line(&fast).as_deref(),
+        Some("physics_hz = 4000.0"),
+        "{fast}"
     );
 }

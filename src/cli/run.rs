@@ -85,6 +85,11 @@ pub struct FlightArgs {
     /// Gust standard deviation, m/s.
     #[arg(long)]
     pub gusts: Option<f64>,
+    /// Physics (RK4) rate, Hz [default: the vehicle file's, 400]. In real time a command is
+    /// applied from the first physics step after it arrives, so this sets that wait (every
+    /// committed result is at 400 Hz).
+    #[arg(long, value_name = "HZ")]
+    pub physics_hz: Option<f64>,
     /// Directory holding dnn.onnx / densenet.onnx for the learned shapers [default: models/].
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
@@ -101,6 +106,7 @@ impl FlightArgs {
             rate_hz: self.rate,
             wind: self.wind,
             gusts: self.gusts,
+            physics_hz: self.physics_hz,
             models_dir: self.models.clone(),
             ..Default::default()
         };
