@@ -2,26 +2,15 @@
 //! training seeds of two epochs, one flight seed): the study's files, model reuse on a second
 //! run, the report rebuilt from study.json alone, and a wrong trajectory refused up front.
 
+mod common;
+
 use flatflow_seedstudy::{Shaper, StudyData};
 use std::path::Path;
-use std::process::Command;
 
-fn flatflow(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_flatflow"))
-        .args(args)
-        .output()
-        .expect("flatflow runs")
-}
+const FLATFLOW: &str = env!("CARGO_BIN_EXE_flatflow");
 
 fn ok(args: &[&str]) -> String {
-    let out = flatflow(args);
-    assert!(
-        out.status.success(),
-        "flatflow {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    common::run_ok(FLATFLOW, args)
 }
 
 fn path(p: &Path) -> &str {
@@ -126,7 +115,10 @@ fn a_small_study_writes_its_report_reuses_its_models_and_rebuilds_from_its_data(
     let mut wrong = study.to_vec();
     let i = wrong.iter().position(|a| *a == "unseen-1").unwrap();
     wrong[i] = "no-such-trajectory";
-    let refused = flatflow(&wrong);
+    let refused = std::process::Command::new(FLATFLOW)
+        .args(&wrong)
+        .output()
+        .expect("flatflow runs");
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(
         !refused.status.success() && err.contains("no-such-trajectory"),

@@ -128,9 +128,12 @@ pub fn main(a: SeedsArgs) -> Result<()> {
 
 /// Marks the models whose weights are those of `dir`'s.
 fn mark_committed(models: &mut [Model], dir: &Path) {
-    for m in models {
-        let json = dir.join(format!("{}.json", m.shaper.file_stem()));
-        m.committed = artifact::read_info(&json).is_ok_and(|i| i.weights_fnv1a == m.weights_fnv1a);
+    for shaper in Shaper::ALL {
+        let json = dir.join(format!("{}.json", shaper.file_stem()));
+        let hash = artifact::read_info(&json).ok().map(|i| i.weights_fnv1a);
+        for m in models.iter_mut().filter(|m| m.shaper == shaper) {
+            m.committed = hash.as_ref() == Some(&m.weights_fnv1a);
+        }
     }
 }
 

@@ -115,8 +115,7 @@ pub fn save(
         history: out.history.clone(),
     };
     let json = dir.join(format!("{name}.json"));
-    let text =
-        serde_json::to_string_pretty(&info).map_err(|e| LearnError::Dataset(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&info).expect("model metadata serializes");
     std::fs::write(&json, text + "\n").map_err(LearnError::io(&json))?;
     let svg = dir.join(format!("{name}-loss.svg"));
     loss_curve(&svg, &format!("{name}: RMSE per epoch"), &out.history)?;

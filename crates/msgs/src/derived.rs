@@ -205,8 +205,11 @@ impl PathBuilder {
         }
         self.next_publish_ns = next_multiple(stamp_ns, self.publish_period_ns);
         self.unpublished = false;
-        let trail: Vec<_> = self.trail.iter().copied().collect();
-        Some(viz::path(viz::WORLD_FRAME, stamp_ns, &trail))
+        Some(viz::path(
+            viz::WORLD_FRAME,
+            stamp_ns,
+            self.trail.make_contiguous(),
+        ))
     }
 
     /// Adds a sample to the trail (dropping what is older than [`TRAIL_NS`]) and, every

@@ -8,7 +8,7 @@ mod endpoints;
 mod priority;
 
 pub use endpoints::{Checked, Counted, Endpoints};
-pub use priority::{realtime_priority, set_realtime_priority, PRIORITY_RANGE};
+pub use priority::{set_realtime_priority, PRIORITY_RANGE};
 
 use flatflow_bus::BusError;
 use flatflow_core::config::RunConfig;

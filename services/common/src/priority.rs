@@ -5,8 +5,8 @@
 
 use crate::ServiceError;
 use thread_priority::{
-    set_thread_priority_and_policy, thread_native_id, thread_schedule_policy_param,
-    RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+    set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
+    ThreadPriorityValue, ThreadSchedulePolicy,
 };
 
 /// Lowest and highest SCHED_FIFO priority Linux accepts.
@@ -32,18 +32,19 @@ pub fn set_realtime_priority(priority: u8) -> Result<(), ServiceError> {
     .map_err(|e| err(format!("{e:?}")))
 }
 
-/// The calling thread's SCHED_FIFO priority, None under another policy.
-pub fn realtime_priority() -> Option<u8> {
-    let fifo = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
-    match thread_schedule_policy_param(thread_native_id()) {
-        Ok((policy, params)) if policy == fifo => u8::try_from(params.sched_priority).ok(),
-        _ => None,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use thread_priority::thread_schedule_policy_param;
+
+    /// The calling thread's SCHED_FIFO priority, None under another policy.
+    fn realtime_priority() -> Option<u8> {
+        let fifo = ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo);
+        match thread_schedule_policy_param(thread_native_id()) {
+            Ok((policy, params)) if policy == fifo => u8::try_from(params.sched_priority).ok(),
+            _ => None,
+        }
+    }
 
     #[test]
     fn a_priority_is_set_on_the_calling_thread_or_refused_with_the_reason() {
