@@ -192,6 +192,11 @@ fn child_args(
             "--max-command-age".into(),
             rt.max_command_age_ticks.to_string(),
         ]);
+        // The logger's bag writing (zstd chunks) must not hold a core against the control
+        // path at the same FIFO priority (FIFO does not preempt its equal): default policy.
+        if let (Some(p), false) = (rt.priority, kind == ServiceKind::Logger) {
+            a.extend(["--rt-priority".into(), p.to_string()]);
+        }
     }
     if o.transport == Transport::Zenoh {
         // The logger starts first and listens; the others connect to it and find each other

@@ -2,7 +2,7 @@
 //! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
 //! the gap, and hand control back to a restarted controller. A stand-in controller that answers
 //! after a known delay shows when a command is applied. `--rt-priority` puts every service
-//! process under SCHED_FIFO.
+//! process but the logger under SCHED_FIFO.
 
 mod common;
 
@@ -151,7 +151,7 @@ fn delayed_controller(p: &Processes, delay: Duration) -> std::thread::JoinHandle
 }
 
 #[test]
-fn a_command_is_applied_from_the_physics_step_after_it_arrives() {
+fn a_command_is_applied_from_the_instant_it_arrives() {
     let dir = tmp();
     let cfg = short_config(ControllerKind::Pd, false, 1);
     let config = run_file(&dir, &cfg);
@@ -179,29 +179,21 @@ fn a_command_is_applied_from_the_physics_step_after_it_arrives() {
             d.command_received_ns,
             d.command_applied_ns,
         );
-        assert!(
-            0 < heard && heard < sent && sent <= got && got <= applied,
-            "{d:?}"
-        );
+        assert!(0 < heard && heard < sent && sent <= got, "{d:?}");
         assert!(sent - heard >= delay.as_nanos() as i64, "{d:?}");
+        // Not at the next step boundary: from the arrival, inside the step.
+        assert_eq!(applied, got, "{d:?}");
     }
-    // On the median tick: received one transport hop after the delay, applied at the next
-    // physics step (within one step of its arrival).
-    let median = |f: fn(&&flatflow_msgs::RealtimeDiag) -> i64| {
-        let mut v: Vec<i64> = measured.iter().map(f).collect();
-        v.sort();
-        v[v.len() / 2]
-    };
-    let received = median(|d| d.command_received_ns - d.flat_published_ns);
-    let waited = median(|d| d.command_applied_ns - d.command_received_ns);
-    let delay_ns = delay.as_nanos() as i64;
+    // On the median tick: received one transport hop after the delay.
+    let mut received: Vec<i64> = measured
+        .iter()
+        .map(|d| d.command_received_ns - d.flat_published_ns)
+        .collect();
+    received.sort();
+    let (received, delay_ns) = (received[received.len() / 2], delay.as_nanos() as i64);
     assert!(
         (delay_ns..delay_ns + step_ns).contains(&received),
         "median from clock to command received {received} ns, the delay is {delay_ns} ns"
-    );
-    assert!(
-        (0..=step_ns).contains(&waited),
-        "median from received to applied {waited} ns, one physics step is {step_ns} ns"
     );
 }
 
@@ -224,7 +216,8 @@ fn children_of(pid: u32) -> Vec<(u32, u32, u32)> {
 }
 
 #[test]
-fn rt_priority_puts_every_service_process_under_sched_fifo() {
+fn rt_priority_puts_the_control_path_under_sched_fifo_and_not_the_logger() {
+    const SCHED_OTHER: u32 = 0;
     const SCHED_FIFO: u32 = 1;
     let dir = tmp();
     let bag = bag_in(&dir, "fifo.mcap");
@@ -266,7 +259,22 @@ fn rt_priority_puts_every_service_process_under_sched_fifo() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(seen.len(), 6, "six service processes: {seen:?}");
+    let loggers = seen.iter().filter(|(pid, ..)| is_logger(*pid)).count();
+    assert_eq!(loggers, 1, "{seen:?}");
     for (pid, policy, prio) in seen {
-        assert_eq!((policy, prio), (SCHED_FIFO, 7), "process {pid}");
+        let want = if is_logger(pid) {
+            (SCHED_OTHER, 0)
+        } else {
+            (SCHED_FIFO, 7)
+        };
+        assert_eq!((policy, prio), want, "process {pid}");
     }
+}
+
+/// Whether the process is a `flatflow service logger` (from its command line).
+fn is_logger(pid: u32) -> bool {
+    let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+    let args: Vec<&[u8]> = cmdline.split(|b| *b == 0).collect();
+    args.windows(2)
+        .any(|w| w == [&b"service"[..], &b"logger"[..]])
 }

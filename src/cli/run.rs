@@ -86,8 +86,8 @@ pub struct FlightArgs {
     #[arg(long)]
     pub gusts: Option<f64>,
     /// Physics (RK4) rate, Hz [default: the vehicle file's, 400]. In real time a command is
-    /// applied from the first physics step after it arrives, so this sets that wait (every
-    /// committed result is at 400 Hz).
+    /// applied from the instant it arrives whatever the rate; the rate sets how often a
+    /// measurement's state is integrated (every committed result is at 400 Hz).
     #[arg(long, value_name = "HZ")]
     pub physics_hz: Option<f64>,
     /// Directory holding dnn.onnx / densenet.onnx for the learned shapers [default: models/].
@@ -289,7 +289,6 @@ pub fn fly_watched(
 ) -> Result<f64> {
     let interrupted = super::interrupt_flag()?;
     let options = flight.service_options()?;
-    flight.timing.apply_priority()?;
     if transport == TransportArg::Zenoh && live.wanted() {
         // Before the view's threads exist: zenoh reads its runtime's size once.
         super::service::zenoh_on_one_thread(false, options.realtime.is_none());
@@ -297,6 +296,8 @@ pub fn fly_watched(
     let mut watch = live.prepare(&interrupted)?;
     let mut watcher = None;
     if transport == TransportArg::Inproc {
+        // One process: the logger's thread shares the priority.
+        flight.timing.apply_priority()?;
         let attach = |bus: &InProcBus| -> Result<()> {
             if let Some(w) = watch.take() {
                 watcher = Some(Watcher::spawn(bus.clone(), w, live.printer())?);

@@ -113,7 +113,7 @@ pub struct TimingArgs {
     #[arg(long, env = "FLATFLOW_MAX_COMMAND_AGE", default_value_t = 3)]
     pub max_command_age: u32,
     /// Real time: run under SCHED_FIFO at this priority (1-99; needs root or CAP_SYS_NICE).
-    /// `run` sets it before starting the services, which inherit it.
+    /// `run` gives it to every service process but the logger (not on the control path).
     #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
           value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
@@ -121,7 +121,7 @@ pub struct TimingArgs {
 
 impl TimingArgs {
     /// Puts this process under SCHED_FIFO if --rt-priority asks for it (before it starts any
-    /// thread or child, which inherit it).
+    /// thread, which inherit it).
     pub fn apply_priority(&self) -> Result<()> {
         if let Some(p) = self.rt_priority {
             flatflow_service::set_realtime_priority(p)?;
@@ -148,6 +148,7 @@ impl TimingArgs {
             realtime: self.realtime.then_some(Realtime {
                 speed,
                 max_command_age_ticks: self.max_command_age,
+                priority: self.rt_priority,
             }),
             run: None, // the registry's builder fills in the run's facts
         })

@@ -7,7 +7,8 @@ use serde::Serialize;
 
 /// The hops of a command's way, each from the previous instant: the estimator (measurement
 /// published -> flat state published), the controller (-> command published), the transport
-/// (-> received by the plant), the plant (-> applied, at the next physics step); then two
+/// (-> received by the plant), the plant (-> applied: the plant applies a command from the
+/// instant it takes it, so 0 unless a plant records otherwise); then two
 /// sums: "to the plant" (measurement published -> command received) and "end to end"
 /// (measurement published -> command applied).
 pub const HOPS: [&str; 6] = [

@@ -4,6 +4,11 @@
 //! their own time constants (eq. 4), an input delay on every command, a second-order
 //! vertical-velocity response with its own delay (eq. 5's intent), linear drag against the
 //! air, command saturation, steady wind plus seeded gusts, and seeded measurement noise.
+//!
+//! A step may switch its command partway ([`Vehicle::step_switching`]): real time applies a
+//! command from the instant it arrives, not from the next step boundary. The switch travels
+//! through the input delays with its fraction of the step, and the step is integrated piecewise
+//! (one RK4 step per constant-input piece), so a switch at a boundary is the plain step.
 
 use crate::flatness::{horizontal_acceleration, Input};
 use crate::params::VehicleParams;
@@ -47,6 +52,36 @@ pub struct Measured {
     pub vel: [f64; 3],
     /// Roll, pitch, yaw.
     pub att: [f64; 3],
+}
+
+/// One step's command to a delay line: `before` until fraction `at` of the step, then `after`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Switch<T: Copy> {
+    before: T,
+    after: T,
+    at: f64,
+}
+
+impl<T: Copy + PartialEq> Switch<T> {
+    fn constant(v: T) -> Self {
+        Self {
+            before: v,
+            after: v,
+            at: 0.0,
+        }
+    }
+    /// Where inside the step the value changes, if it does.
+    fn inside(&self) -> Option<f64> {
+        (self.before != self.after && self.at > 0.0 && self.at < 1.0).then_some(self.at)
+    }
+    /// The value over a piece of the step that starts at fraction `from`.
+    fn from(&self, from: f64) -> T {
+        if from < self.at {
+            self.before
+        } else {
+            self.after
+        }
+    }
 }
 
 /// A fixed-length delay line: what goes in comes out `len` pushes later.
@@ -110,8 +145,8 @@ pub struct Vehicle {
     p: VehicleParams,
     dt: f64,
     state: VehicleState,
-    att_delay: DelayLine<[f64; 3]>,
-    vz_delay: DelayLine<f64>,
+    att_delay: DelayLine<Switch<[f64; 3]>>,
+    vz_delay: DelayLine<Switch<f64>>,
     applied: [f64; 4],
     wind_now: [f64; 3],
     wind: Wind,
@@ -134,8 +169,8 @@ impl Vehicle {
                 att: [0.0, 0.0, yaw],
                 ..Default::default()
             },
-            att_delay: DelayLine::new(steps(p.att_delay_s), [0.0; 3]),
-            vz_delay: DelayLine::new(steps(p.vz_delay_s), 0.0),
+            att_delay: DelayLine::new(steps(p.att_delay_s), Switch::constant([0.0; 3])),
+            vz_delay: DelayLine::new(steps(p.vz_delay_s), Switch::constant(0.0)),
             applied: [0.0; 4],
             wind_now,
             wind,
@@ -168,18 +203,44 @@ impl Vehicle {
 
     /// Advances one physics step under command `u` (non-finite commands are treated as hover).
     pub fn step(&mut self, u: &Input) {
-        let u = if u.as_array().iter().all(|v| v.is_finite()) {
-            *u
-        } else {
-            Input::default()
-        };
-        let s = self.saturate(&u);
-        let [phi_c, theta_c, psid_c] = self.att_delay.push_pop([s[1], s[2], s[3]]);
-        let zd_c = self.vz_delay.push_pop(s[0]);
-        self.applied = [zd_c, phi_c, theta_c, psid_c];
+        self.step_switching(u, u, 0.0);
+    }
+
+    /// Advances one physics step whose command changes from `before` to `after` at fraction
+    /// `at` of the step (clamped to [0, 1]; NaN is 0). Non-finite commands are hover.
+    pub fn step_switching(&mut self, before: &Input, after: &Input, at: f64) {
+        let [b, a] = [before, after].map(|u| self.saturate(&finite_or_hover(u)));
+        let at = if at.is_nan() { 0.0 } else { at.clamp(0.0, 1.0) };
+        let att = self.att_delay.push_pop(Switch {
+            before: [b[1], b[2], b[3]],
+            after: [a[1], a[2], a[3]],
+            at,
+        });
+        let vz = self.vz_delay.push_pop(Switch {
+            before: b[0],
+            after: a[0],
+            at,
+        });
         self.wind_now = self.wind.step();
-        let x = self.state;
-        let h = self.dt;
+        let mut cuts = [att.inside(), vz.inside()]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>();
+        cuts.sort_by(f64::total_cmp);
+        let mut from = 0.0;
+        for to in cuts.into_iter().chain([1.0]) {
+            if to > from {
+                let [phi_c, theta_c, psid_c] = att.from(from);
+                self.applied = [vz.from(from), phi_c, theta_c, psid_c];
+                self.state = self.rk4(self.state, (to - from) * self.dt);
+                from = to;
+            }
+        }
+        self.steps += 1;
+    }
+
+    /// One RK4 step of length `h` under the applied command.
+    fn rk4(&self, x: VehicleState, h: f64) -> VehicleState {
         let f = |x: &VehicleState| self.derivative(x);
         let k1 = f(&x);
         let k2 = f(&axpy(&x, &k1, h / 2.0));
@@ -189,8 +250,7 @@ impl Vehicle {
         for (k, w) in [(&k1, 1.0), (&k2, 2.0), (&k3, 2.0), (&k4, 1.0)] {
             next = axpy(&next, k, h * w / 6.0);
         }
-        self.state = next;
-        self.steps += 1;
+        next
     }
 
     fn derivative(&self, x: &VehicleState) -> VehicleState {
@@ -241,6 +301,14 @@ impl Vehicle {
             vel: noisy(s.vel, n.vel_mps),
             att: noisy(s.att, n.att_rad),
         }
+    }
+}
+
+fn finite_or_hover(u: &Input) -> Input {
+    if u.as_array().iter().all(|v| v.is_finite()) {
+        *u
+    } else {
+        Input::default()
     }
 }
 
@@ -357,6 +425,86 @@ pub(crate) mod tests {
         // Steady state: wn^2 (c - v) = drag_z * v * (2 zeta wn)... solve numerically: below command.
         let vz = v.truth().state.vel[2];
         assert!(vz > 0.4 && vz < 0.5, "{vz}");
+    }
+
+    fn climb_and_pitch() -> Input {
+        Input {
+            zd_cmd: 0.8,
+            theta_cmd: 0.2,
+            ..Default::default()
+        }
+    }
+
+    /// Flies 60 steps of hover and climb-and-pitch; step 5 switches at fraction `at`.
+    fn switched_at(p: &VehicleParams, at: f64) -> VehicleState {
+        let mut v = Vehicle::new(p, [0.0; 3], 0.0, 1);
+        let (hover, go) = (Input::default(), climb_and_pitch());
+        for k in 0..60 {
+            match k {
+                0..5 => v.step(&hover),
+                5 => v.step_switching(&hover, &go, at),
+                _ => v.step(&go),
+            }
+        }
+        v.truth().state
+    }
+
+    fn distance(a: &VehicleState, b: &VehicleState) -> f64 {
+        let (pa, pb) = (
+            [a.pos, a.vel, a.att].concat(),
+            [b.pos, b.vel, b.att].concat(),
+        );
+        let d2: f64 = pa.iter().zip(&pb).map(|(x, y)| (x - y).powi(2)).sum();
+        (d2 + (a.az - b.az).powi(2)).sqrt()
+    }
+
+    #[test]
+    fn a_switch_at_a_step_boundary_is_the_plain_step() {
+        let p = params();
+        let plain = |first_go: usize| {
+            let mut v = Vehicle::new(&p, [0.0; 3], 0.0, 1);
+            for k in 0..60 {
+                v.step(&if k < first_go {
+                    Input::default()
+                } else {
+                    climb_and_pitch()
+                });
+            }
+            v.truth().state
+        };
+        assert_eq!(switched_at(&p, 0.0), plain(5));
+        assert_eq!(switched_at(&p, 1.0), plain(6));
+        assert_eq!(switched_at(&p, f64::NAN), plain(5));
+    }
+
+    #[test]
+    fn a_switch_inside_a_step_acts_from_its_instant_through_the_delays() {
+        // Reference: the same vehicle at twice the rate, switching at the half step.
+        let p = params();
+        let mut fine = p.clone();
+        fine.physics_hz = 2.0 * p.physics_hz;
+        let mut v = Vehicle::new(&fine, [0.0; 3], 0.0, 1);
+        for k in 0..120 {
+            v.step(&if k < 11 {
+                Input::default()
+            } else {
+                climb_and_pitch()
+            });
+        }
+        let reference = v.truth().state;
+        let half = switched_at(&p, 0.5);
+        let (early, late) = (switched_at(&p, 0.0), switched_at(&p, 1.0));
+        let err = distance(&half, &reference);
+        assert!(
+            reference.vel[2] > 0.0 && reference.att[1] > 0.0,
+            "{reference:?}"
+        );
+        // What is left is RK4's error of the coarser steps, far below half a step's timing.
+        assert!(err < 1e-6, "half-step switch vs twice the rate: {err}");
+        for other in [early, late] {
+            let off = distance(&other, &reference);
+            assert!(off > 1e-4 && off > 100.0 * err, "{off} vs {err}");
+        }
     }
 
     #[test]

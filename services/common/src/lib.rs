@@ -73,6 +73,9 @@ pub struct Realtime {
     pub speed: f64,
     /// The plant holds hover when its newest command is older than this many ticks.
     pub max_command_age_ticks: u32,
+    /// SCHED_FIFO priority of the services on the control path (None: the default policy).
+    /// A launcher gives it to every service but the logger, which is not on that path.
+    pub priority: Option<u8>,
 }
 
 impl Default for Realtime {
@@ -80,6 +83,7 @@ impl Default for Realtime {
         Self {
             speed: 1.0,
             max_command_age_ticks: 3,
+            priority: None,
         }
     }
 }

@@ -1,28 +1,47 @@
-//! Real-time mode: the plant follows the wall clock and never waits for a command. It steps
-//! the vehicle at the physics rate (400 Hz by default) on the wall clock, blocking on its
-//! command subscriber until each step boundary: a command is applied from the first physics
-//! step that starts after it arrived, so the vehicle sees the delay the pipeline really has
-//! (plus at most one physics step). Hover holds when the newest command is too old.
-//! `/plant/realtime` records, per tick, where the time went on the way from the tick's
-//! measurement to its command's application ([`Hops`]).
+//! Real-time mode: the plant follows the wall clock and never waits for a command. It
+//! integrates the vehicle at the physics rate (400 Hz by default), each step once the wall
+//! clock has passed its end, blocking on its command subscriber until then: a command is
+//! applied from the instant it arrived, inside the step it arrived in
+//! ([`Vehicle::step_switching`](flatflow_core::dynamics::Vehicle::step_switching)), so the
+//! vehicle sees the delay the pipeline really has. A measurement is published when the wall
+//! clock reaches its instant, after the steps before it. Hover holds when the newest command
+//! is too old. `/plant/realtime` records, per tick, where the time went on the way from the
+//! tick's measurement to its command's application ([`Hops`]).
 
 use super::{Plant, PlantStats};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::flatness::Input;
 use flatflow_msgs::{self as msg, SeqStamp};
 use flatflow_service::{input_from_msg, wall_ns, Realtime, ServiceError};
+use std::collections::VecDeque;
+use std::ops::Range;
 use std::time::{Duration, Instant};
 
-/// Most commands taken at one physics step once its start has passed.
+/// Most commands taken at one physics step once its end has passed, and most commands kept
+/// waiting for their step (a flood of valid-looking commands cannot grow the queue).
 const MAX_DRAIN: usize = 64;
 
-/// The newest command and when it came.
+/// A command taken off the subscriber, not yet in force.
+#[derive(Debug, Clone, Copy)]
+struct Arrival {
+    tick: u64,
+    input: Input,
+    at: Instant,
+    /// Wall clock (Unix ns) when taken, and the command's own wall-clock stamps.
+    received: u64,
+    flat_published: u64,
+    command_published: u64,
+}
+
+/// The command in force and those that arrived since.
 #[derive(Debug, Default)]
 struct Commands {
-    /// (tick, input) of the newest command not newer than the current tick.
-    newest: Option<(u64, Input)>,
-    /// The newest command is waiting for the next physics step.
-    pending: bool,
+    /// (tick, input) of the command in force.
+    current: Option<(u64, Input)>,
+    /// Taken, in arrival order, each waiting for the step it arrived in.
+    arrived: VecDeque<Arrival>,
+    /// Tick of the newest command taken (in force or waiting).
+    newest: Option<u64>,
 }
 
 /// The tick being flown, and whether its clock is out (before, its command was not asked for).
@@ -52,6 +71,15 @@ impl Hops {
     }
 }
 
+/// Where in a step of wall-clock span `step` an instant falls, as a fraction in [0, 1].
+fn fraction(step: &Range<Instant>, at: Instant) -> f64 {
+    let span = step.end.saturating_duration_since(step.start).as_secs_f64();
+    if span <= 0.0 {
+        return 0.0;
+    }
+    (at.saturating_duration_since(step.start).as_secs_f64() / span).min(1.0)
+}
+
 impl<B: Bus> Plant<B> {
     pub(crate) fn run_realtime(mut self, rt: Realtime) -> Result<PlantStats, ServiceError> {
         let start = Instant::now();
@@ -67,42 +95,56 @@ impl<B: Bus> Plant<B> {
         let mut cmds = Commands::default();
         let mut index = 0u64;
         let mut gaps = Gaps::default();
+        // The step being flown (wall-clock start, tick), integrated once its end has passed.
+        let mut flying: Option<(Instant, u64)> = None;
+        let (mut hops, mut jitter) = (Hops::default(), Duration::ZERO);
         for tick in 0..self.n_ticks {
-            let mut hops = Hops::default();
-            let mut jitter = Duration::ZERO;
             for j in 0..self.meas_per_tick {
                 let stamp = index * self.meas_ns;
                 for s in 0..self.steps_per_meas {
-                    let deadline = wall(stamp + s * step_ns);
+                    let boundary = wall(stamp + s * step_ns);
                     let asked = Asked {
                         tick,
                         clock_out: (j, s) != (0, 0),
                     };
-                    let late = self.receive_until(&mut cmds, deadline, asked, &mut hops)?;
-                    if s == 0 {
-                        if j == 0 {
-                            // Taken before publishing: a fast subscriber hears it at once.
-                            hops.measurement = wall_ns();
-                        }
-                        self.publish_sample(index)?;
-                        if j == 0 {
-                            jitter = late;
-                            self.clock_pub.publish(msg::Clock {
-                                header: SeqStamp::at(stamp),
-                                tick,
-                                phase: msg::PHASE_RUNNING,
-                            })?;
-                        }
+                    let late = self.receive_until(&mut cmds, boundary, asked)?;
+                    if let Some((from, t)) = flying {
+                        self.integrate(&mut cmds, from..boundary, t, rt, &mut hops);
                     }
-                    let u = self.applied_command(&mut cmds, tick, rt, &mut hops);
-                    self.vehicle.step(&u);
+                    flying = Some((boundary, tick));
+                    if s != 0 {
+                        continue;
+                    }
+                    if j != 0 {
+                        self.publish_sample(index)?;
+                        continue;
+                    }
+                    // Taken before publishing: a fast subscriber hears it at once.
+                    let done = std::mem::take(&mut hops);
+                    hops.measurement = wall_ns();
+                    self.publish_sample(index)?;
+                    self.clock_pub.publish(msg::Clock {
+                        header: SeqStamp::at(stamp),
+                        tick,
+                        phase: msg::PHASE_RUNNING,
+                    })?;
+                    let done_jitter = std::mem::replace(&mut jitter, late);
+                    if tick > 0 {
+                        self.tick_done(tick - 1, &cmds, &done, done_jitter, rt, &mut gaps)?;
+                    }
                 }
                 index += 1;
             }
-            if self.publish_realtime(tick, &cmds, &hops, jitter, rt)? {
-                gaps.add(tick);
-            }
-            self.stats.ticks += 1;
+        }
+        if let Some((from, t)) = flying {
+            let end = wall(index * self.meas_ns);
+            let asked = Asked {
+                tick: self.n_ticks,
+                clock_out: false,
+            };
+            self.receive_until(&mut cmds, end, asked)?;
+            self.integrate(&mut cmds, from..end, t, rt, &mut hops);
+            self.tick_done(t, &cmds, &hops, jitter, rt, &mut gaps)?;
         }
         // The plant's own account of its failsafe, whatever reached the logger (a cut link
         // loses /plant/realtime records too; the container fault drills read this line).
@@ -117,7 +159,6 @@ impl<B: Bus> Plant<B> {
         cmds: &mut Commands,
         deadline: Instant,
         asked: Asked,
-        hops: &mut Hops,
     ) -> Result<Duration, ServiceError> {
         let late = Instant::now().saturating_duration_since(deadline);
         // Past the deadline only what is already queued, and not without end (a flood).
@@ -131,43 +172,85 @@ impl<B: Bus> Plant<B> {
             let Some(c) = self.cmd_sub.recv_timeout(left)? else {
                 return Ok(late);
             };
-            let received = wall_ns();
+            let (at, received) = (Instant::now(), wall_ns());
             // Only an announced tick, and never older than the newest taken.
             let announced = c.tick < asked.tick || (c.tick == asked.tick && asked.clock_out);
-            if announced && cmds.newest.is_none_or(|(t, _)| c.tick >= t) {
-                cmds.newest = Some((c.tick, input_from_msg(&c)));
-                cmds.pending = true;
-                if c.tick == asked.tick {
-                    hops.flat_published = c.flat_published_wall_ns;
-                    hops.command_published = c.published_wall_ns;
-                    hops.received = received;
-                }
-            } else {
+            if !announced || cmds.newest.is_some_and(|t| c.tick < t) {
+                self.stats.stale_commands += 1;
+                continue;
+            }
+            if cmds.arrived.len() >= MAX_DRAIN {
+                cmds.arrived.pop_front();
                 self.stats.stale_commands += 1;
             }
+            cmds.newest = Some(c.tick);
+            cmds.arrived.push_back(Arrival {
+                tick: c.tick,
+                input: input_from_msg(&c),
+                at,
+                received,
+                flat_published: c.flat_published_wall_ns,
+                command_published: c.published_wall_ns,
+            });
         }
     }
 
-    /// The input of the next physics step: the newest command (marked applied now if it
-    /// just came), or hover when it is older than the allowed age.
-    fn applied_command(
-        &self,
+    /// Integrates the physics step spanning `step` (wall clock) of tick `tick`: the newest
+    /// command that arrived within it takes over from its arrival (the ones it supersedes
+    /// in the same step are skipped); a command older than the allowed age means hover.
+    fn integrate(
+        &mut self,
         cmds: &mut Commands,
+        step: Range<Instant>,
         tick: u64,
         rt: Realtime,
         hops: &mut Hops,
-    ) -> Input {
-        let Some((t, u)) = cmds.newest else {
-            return Input::default();
+    ) {
+        let in_force = |c: Option<(u64, Input)>| match c {
+            Some((t, u)) if tick.saturating_sub(t) <= u64::from(rt.max_command_age_ticks) => u,
+            _ => Input::default(),
         };
-        if std::mem::take(&mut cmds.pending) && t == tick && hops.received != 0 {
-            hops.applied = wall_ns();
+        let before = in_force(cmds.current);
+        let mut switch = None;
+        while let Some(a) = cmds.arrived.pop_front() {
+            if a.at > step.end {
+                cmds.arrived.push_front(a);
+                break;
+            }
+            self.stats.stale_commands += u64::from(switch.is_some());
+            switch = Some(a);
         }
-        if tick - t <= u64::from(rt.max_command_age_ticks) {
-            u
-        } else {
-            Input::default()
+        let Some(a) = switch else {
+            self.vehicle.step(&before);
+            return;
+        };
+        cmds.current = Some((a.tick, a.input));
+        self.vehicle
+            .step_switching(&before, &in_force(cmds.current), fraction(&step, a.at));
+        if a.tick == tick {
+            // In force from its arrival: applied when received.
+            hops.flat_published = a.flat_published;
+            hops.command_published = a.command_published;
+            hops.received = a.received;
+            hops.applied = a.received;
         }
+    }
+
+    /// Publishes tick `tick`'s record once its last step is integrated; notes a failsafe tick.
+    fn tick_done(
+        &mut self,
+        tick: u64,
+        cmds: &Commands,
+        hops: &Hops,
+        jitter: Duration,
+        rt: Realtime,
+        gaps: &mut Gaps,
+    ) -> Result<(), ServiceError> {
+        if self.publish_realtime(tick, cmds, hops, jitter, rt)? {
+            gaps.add(tick);
+        }
+        self.stats.ticks += 1;
+        Ok(())
     }
 
     fn publish_realtime(
@@ -178,7 +261,9 @@ impl<B: Bus> Plant<B> {
         jitter: Duration,
         rt: Realtime,
     ) -> Result<bool, ServiceError> {
-        let age = cmds.newest.map_or(u64::MAX, |(t, _)| tick - t);
+        let age = cmds
+            .current
+            .map_or(u64::MAX, |(t, _)| tick.saturating_sub(t));
         let failsafe = age > u64::from(rt.max_command_age_ticks);
         if failsafe {
             self.stats.failsafe_ticks += 1;
