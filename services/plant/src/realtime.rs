@@ -321,7 +321,21 @@ impl std::fmt::Display for Gaps {
 
 #[cfg(test)]
 mod tests {
-    use super::Gaps;
+    use super::{fraction, Gaps};
+    use std::time::{Duration, Instant};
+
+    #[test]
+    fn an_arrival_falls_at_its_place_in_the_step() {
+        let t0 = Instant::now();
+        let ms = Duration::from_millis;
+        let step = t0 + ms(10)..t0 + ms(14);
+        assert_eq!(fraction(&step, t0 + ms(10)), 0.0);
+        assert_eq!(fraction(&step, t0 + ms(11)), 0.25);
+        assert_eq!(fraction(&step, t0 + ms(14)), 1.0);
+        assert_eq!(fraction(&step, t0 + ms(20)), 1.0, "late: the end");
+        assert_eq!(fraction(&step, t0), 0.0, "early: the start");
+        assert_eq!(fraction(&(step.start..step.start), t0 + ms(12)), 0.0);
+    }
 
     #[test]
     fn failsafe_ticks_are_told_as_runs() {
