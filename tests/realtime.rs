@@ -243,11 +243,28 @@ fn rt_priority_puts_the_control_path_under_sched_fifo_and_not_the_logger() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("flatflow run starts");
-    // All six services at once, seen while the flight runs (polled, at most 200 looks).
+    // Each service sets its own policy once started: look (at most 200 times) until all six
+    // show theirs, or the flight is over; the last look is what is judged.
+    let wanted = |logger: bool| {
+        if logger {
+            (SCHED_OTHER, 0)
+        } else {
+            (SCHED_FIFO, 7)
+        }
+    };
+    let settled = |seen: &[(u32, bool, u32, u32)]| {
+        seen.len() == 6
+            && seen.iter().filter(|s| s.1).count() == 1
+            && seen.iter().all(|s| (s.2, s.3) == wanted(s.1))
+    };
     let mut seen = Vec::new();
     for _ in 0..200 {
-        seen = children_of(run.id());
-        if seen.len() >= 6 || run.try_wait().ok().flatten().is_some() {
+        // Whether each is the logger, read while it runs (its /proc entry goes with it).
+        seen = children_of(run.id())
+            .into_iter()
+            .map(|(pid, policy, prio)| (pid, is_logger(pid), policy, prio))
+            .collect::<Vec<_>>();
+        if settled(&seen) || run.try_wait().ok().flatten().is_some() {
             break;
         }
         std::thread::sleep(Duration::from_millis(50));
@@ -259,15 +276,17 @@ fn rt_priority_puts_the_control_path_under_sched_fifo_and_not_the_logger() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(seen.len(), 6, "six service processes: {seen:?}");
-    let loggers = seen.iter().filter(|(pid, ..)| is_logger(*pid)).count();
-    assert_eq!(loggers, 1, "{seen:?}");
-    for (pid, policy, prio) in seen {
-        let want = if is_logger(pid) {
-            (SCHED_OTHER, 0)
-        } else {
-            (SCHED_FIFO, 7)
-        };
-        assert_eq!((policy, prio), want, "process {pid}");
+    assert_eq!(
+        seen.iter().filter(|s| s.1).count(),
+        1,
+        "one logger: {seen:?}"
+    );
+    for (pid, logger, policy, prio) in seen {
+        assert_eq!(
+            (policy, prio),
+            wanted(logger),
+            "process {pid} (logger: {logger})"
+        );
     }
 }
 
