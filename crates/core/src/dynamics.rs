@@ -75,7 +75,7 @@ impl<T: Copy + PartialEq> Switch<T> {
         (self.before != self.after && self.at > 0.0 && self.at < 1.0).then_some(self.at)
     }
     /// The value over a piece of the step that starts at fraction `from`.
-    fn from(&self, from: f64) -> T {
+    fn value_from(&self, from: f64) -> T {
         if from < self.at {
             self.before
         } else {
@@ -222,16 +222,14 @@ impl Vehicle {
             at,
         });
         self.wind_now = self.wind.step();
-        let mut cuts = [att.inside(), vz.inside()]
-            .into_iter()
-            .flatten()
-            .collect::<Vec<_>>();
+        // Piece ends in order, without allocating on this hot path (repeated ends are skipped).
+        let mut cuts = [att.inside(), vz.inside(), None].map(|c| c.unwrap_or(1.0));
         cuts.sort_by(f64::total_cmp);
         let mut from = 0.0;
-        for to in cuts.into_iter().chain([1.0]) {
+        for to in cuts {
             if to > from {
-                let [phi_c, theta_c, psid_c] = att.from(from);
-                self.applied = [vz.from(from), phi_c, theta_c, psid_c];
+                let [phi_c, theta_c, psid_c] = att.value_from(from);
+                self.applied = [vz.value_from(from), phi_c, theta_c, psid_c];
                 self.state = self.rk4(self.state, (to - from) * self.dt);
                 from = to;
             }

@@ -40,8 +40,22 @@ struct Commands {
     current: Option<(u64, Input)>,
     /// Taken, in arrival order, each waiting for the step it arrived in.
     arrived: VecDeque<Arrival>,
-    /// Tick of the newest command taken (in force or waiting).
-    newest: Option<u64>,
+}
+
+impl Commands {
+    /// Tick of the newest command taken, waiting or in force (each taken is no older).
+    fn newest(&self) -> Option<u64> {
+        self.arrived
+            .back()
+            .map(|a| a.tick)
+            .or(self.current.map(|(t, _)| t))
+    }
+
+    /// Ticks the command in force is old at tick `tick` (`u64::MAX` before the first).
+    fn age(&self, tick: u64) -> u64 {
+        self.current
+            .map_or(u64::MAX, |(t, _)| tick.saturating_sub(t))
+    }
 }
 
 /// The tick being flown, and whether its clock is out (before, its command was not asked for).
@@ -175,7 +189,7 @@ impl<B: Bus> Plant<B> {
             let (at, received) = (Instant::now(), wall_ns());
             // Only an announced tick, and never older than the newest taken.
             let announced = c.tick < asked.tick || (c.tick == asked.tick && asked.clock_out);
-            if !announced || cmds.newest.is_some_and(|t| c.tick < t) {
+            if !announced || cmds.newest().is_some_and(|t| c.tick < t) {
                 self.stats.stale_commands += 1;
                 continue;
             }
@@ -183,7 +197,6 @@ impl<B: Bus> Plant<B> {
                 cmds.arrived.pop_front();
                 self.stats.stale_commands += 1;
             }
-            cmds.newest = Some(c.tick);
             cmds.arrived.push_back(Arrival {
                 tick: c.tick,
                 input: input_from_msg(&c),
@@ -206,11 +219,12 @@ impl<B: Bus> Plant<B> {
         rt: Realtime,
         hops: &mut Hops,
     ) {
-        let in_force = |c: Option<(u64, Input)>| match c {
-            Some((t, u)) if tick.saturating_sub(t) <= u64::from(rt.max_command_age_ticks) => u,
+        let max_age = u64::from(rt.max_command_age_ticks);
+        let in_force = |c: &Commands| match c.current {
+            Some((_, u)) if c.age(tick) <= max_age => u,
             _ => Input::default(),
         };
-        let before = in_force(cmds.current);
+        let before = in_force(cmds);
         let mut switch = None;
         while let Some(a) = cmds.arrived.pop_front() {
             if a.at > step.end {
@@ -226,7 +240,7 @@ impl<B: Bus> Plant<B> {
         };
         cmds.current = Some((a.tick, a.input));
         self.vehicle
-            .step_switching(&before, &in_force(cmds.current), fraction(&step, a.at));
+            .step_switching(&before, &in_force(cmds), fraction(&step, a.at));
         if a.tick == tick {
             // In force from its arrival: applied when received.
             hops.flat_published = a.flat_published;
@@ -236,7 +250,8 @@ impl<B: Bus> Plant<B> {
         }
     }
 
-    /// Publishes tick `tick`'s record once its last step is integrated; notes a failsafe tick.
+    /// Publishes tick `tick`'s record once its last step is integrated; counts the tick, and
+    /// notes it in `gaps` if flown on the failsafe.
     fn tick_done(
         &mut self,
         tick: u64,
@@ -246,28 +261,13 @@ impl<B: Bus> Plant<B> {
         rt: Realtime,
         gaps: &mut Gaps,
     ) -> Result<(), ServiceError> {
-        if self.publish_realtime(tick, cmds, hops, jitter, rt)? {
-            gaps.add(tick);
-        }
-        self.stats.ticks += 1;
-        Ok(())
-    }
-
-    fn publish_realtime(
-        &mut self,
-        tick: u64,
-        cmds: &Commands,
-        hops: &Hops,
-        jitter: Duration,
-        rt: Realtime,
-    ) -> Result<bool, ServiceError> {
-        let age = cmds
-            .current
-            .map_or(u64::MAX, |(t, _)| tick.saturating_sub(t));
+        let age = cmds.age(tick);
         let failsafe = age > u64::from(rt.max_command_age_ticks);
         if failsafe {
             self.stats.failsafe_ticks += 1;
+            gaps.add(tick);
         }
+        self.stats.ticks += 1;
         // All hops or none: a command of this tick that was not applied within it is late.
         let hops = if hops.applied != 0 {
             *hops
@@ -292,7 +292,7 @@ impl<B: Bus> Plant<B> {
         if let Some(p) = self.rt_pub.as_mut() {
             p.publish(diag)?;
         }
-        Ok(failsafe)
+        Ok(())
     }
 }
 
