@@ -3,8 +3,9 @@
 # measurement_wall_ns: wall clock (Unix ns) when the plant published the tick's measurement and
 # clock. The four offsets from it follow the tick's command on its way, in ns: the flat state
 # it was computed from published by the estimator, the command published by the controller,
-# received by the plant, applied by the plant (from the first physics step that starts after it
-# arrived). All four are 0 when no command of this tick was applied within the tick. Offsets
+# received by the plant, applied by the plant (the instant from which the vehicle flies it; our
+# plant applies a command from its arrival, so applied = received). All four are 0 when no
+# command of this tick was applied within the tick. Offsets
 # taken on other machines than the plant's are only as good as their clocks' agreement.
 # jitter_ns: how late the tick's measurement was published against its schedule.
 # command_age_ticks: ticks since the newest command taken. failsafe: 1 when the plant held

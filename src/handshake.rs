@@ -6,6 +6,7 @@
 use anyhow::{bail, Result};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_msgs::{topics, Hello, ServiceKind};
+use flatflow_service::Go;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -106,14 +107,15 @@ fn unheard(
 }
 
 /// Publishes this service's hello, with whom it has heard from, every [`HELLO_PERIOD`] and
-/// whenever it hears someone new, until the plant says go or the service is stopped.
+/// whenever it hears someone new, until the plant says go (given to `go`) or the service is
+/// stopped.
 pub(crate) struct Greeter {
     stop: Arc<AtomicBool>,
     handle: std::thread::JoinHandle<()>,
 }
 
 impl Greeter {
-    pub(crate) fn start<B: Bus>(bus: &B, name: &'static str) -> Result<Self> {
+    pub(crate) fn start<B: Bus>(bus: &B, name: &'static str, go: Go) -> Result<Self> {
         let mut publ = bus.publisher(topics::HELLO)?;
         let mut answers = bus.subscriber(topics::HELLO)?;
         let stop = Arc::new(AtomicBool::new(false));
@@ -139,7 +141,7 @@ impl Greeter {
                 let deadline = Instant::now() + period;
                 while let Some(left) = deadline.checked_duration_since(Instant::now()) {
                     match answers.recv_timeout(left) {
-                        Ok(Some(h)) if h.service() == "plant" && h.go == 1 => return,
+                        Ok(Some(h)) if h.service() == "plant" && h.go == 1 => return go.give(),
                         Ok(Some(h)) => {
                             let before = heard;
                             heard |= flatflow_msgs::service_bit(h.service());
@@ -194,7 +196,7 @@ mod tests {
         let expect = [ServiceKind::Estimator, ServiceKind::Controller];
         let greeters: Vec<Greeter> = expect
             .iter()
-            .map(|k| Greeter::start(&bus, k.name()).unwrap())
+            .map(|k| Greeter::start(&bus, k.name(), Go::default()).unwrap())
             .collect();
         let heard = plant_waits(&bus, &expect, 5_000).unwrap();
         for k in expect {
@@ -207,7 +209,7 @@ mod tests {
     fn a_missing_service_or_one_that_hears_nobody_is_named() {
         let bus = InProcBus::new();
         let expect = [ServiceKind::Estimator, ServiceKind::Controller];
-        let estimator = Greeter::start(&bus, "estimator").unwrap();
+        let estimator = Greeter::start(&bus, "estimator", Go::default()).unwrap();
         let err = plant_waits(&bus, &expect, 300).unwrap_err().to_string();
         assert!(err.contains(r#"no hello from ["controller"]"#), "{err}");
 

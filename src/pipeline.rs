@@ -10,7 +10,7 @@ use flatflow_logger::LoggerOutcome;
 use flatflow_msgs::graph::publishing;
 use flatflow_msgs::ServiceKind;
 use flatflow_plant::PlantStats;
-use flatflow_service::{ServiceError, ServiceOptions};
+use flatflow_service::{Go, ServiceError, ServiceOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -63,12 +63,14 @@ pub fn run_inproc_watched(
     cfg.validate()?;
     let bus = InProcBus::new();
     attach(&bus)?;
-    // Every endpoint exists before any thread starts: nobody misses the first message.
+    // Every endpoint exists before any thread starts: nobody misses the first message, and
+    // the go is given from the start.
+    let go = Go::given();
     let logger = services::logger(&bus, cfg, bag)?;
-    let plant = services::build(&bus, ServiceKind::Plant, cfg, opts)?;
+    let plant = services::build(&bus, ServiceKind::Plant, cfg, opts, &go)?;
     let mut others = Vec::new();
     for spec in publishing().filter(|s| s.kind != ServiceKind::Plant) {
-        others.push((spec.kind, services::build(&bus, spec.kind, cfg, opts)?));
+        others.push((spec.kind, services::build(&bus, spec.kind, cfg, opts, &go)?));
     }
     let expected = services::reporting();
     let stop = AtomicBool::new(false);

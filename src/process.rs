@@ -11,7 +11,7 @@ use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions};
 use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
 use flatflow_core::config::RunConfig;
 use flatflow_msgs::{topics, Hello};
-use flatflow_service::ServiceOptions;
+use flatflow_service::{Go, ServiceOptions};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -98,11 +98,12 @@ fn serve<B: Bus>(
     if kind == ServiceKind::Logger {
         return logger(bus, cfg, o, stop);
     }
-    let job = services::build(bus, kind, cfg, o.service)?;
+    let go = Go::default();
+    let job = services::build(bus, kind, cfg, o.service, &go)?;
     if kind == ServiceKind::Plant {
         return plant(bus, job, o);
     }
-    let greeter = Greeter::start(bus, kind.name())?;
+    let greeter = Greeter::start(bus, kind.name(), go)?;
     ready(kind);
     let result = job();
     greeter.stop();
@@ -134,7 +135,7 @@ fn logger<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBoo
         .clone()
         .ok_or_else(|| anyhow!("the logger needs --bag"))?;
     let service = services::logger(bus, cfg, &bag)?.with_silence_limit(o.service.timeout);
-    let greeter = Greeter::start(bus, ServiceKind::Logger.name())?;
+    let greeter = Greeter::start(bus, ServiceKind::Logger.name(), Go::default())?;
     ready(ServiceKind::Logger);
     let outcome = service.run(&services::reporting(), stop)?;
     greeter.stop();

@@ -11,7 +11,7 @@ use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::{Bus, RawSubscriber};
 use flatflow_core::config::RunConfig;
 use flatflow_msgs::{RunFacts, ServiceKind};
-use flatflow_service::ServiceOptions;
+use flatflow_service::{Go, ServiceOptions};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Duration;
@@ -120,7 +120,8 @@ fn start(bus: &InProcBus, kind: ServiceKind, cfg: &RunConfig, run: RunFacts) -> 
         run: Some(run),
         ..Default::default()
     };
-    services::build(bus, kind, cfg, opts)
+    // No plant, so no go: every output answers an input of the bag.
+    services::build(bus, kind, cfg, opts, &Go::default())
 }
 
 fn compare(topic: &str, bag: &Bag, fresh: &[(String, Vec<u8>)]) -> TopicDiff {

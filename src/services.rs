@@ -13,7 +13,7 @@ use flatflow_logger::{LoggerService, Recorder};
 use flatflow_msgs::{RunFacts, ServiceKind};
 use flatflow_plant::{Plant, PlantStats};
 use flatflow_reference::ReferenceService;
-use flatflow_service::{ServiceError, ServiceOptions};
+use flatflow_service::{Go, ServiceError, ServiceOptions};
 use flatflow_shaper::ShaperService;
 use std::path::Path;
 
@@ -33,12 +33,14 @@ pub type Job = Box<dyn FnOnce() -> Result<Ran, ServiceError> + Send>;
 
 /// Builds the publishing service `kind` on `bus` as `cfg` describes it (the logger records
 /// a bag: [`logger`]); what it receives is checked against `opts.run`, by default the facts
-/// of `cfg`'s run ([`facts`]).
+/// of `cfg`'s run ([`facts`]). `go` is the plant's go as this process hears it (the
+/// reference sends its first windows then).
 pub fn build<B: Bus>(
     bus: &B,
     kind: ServiceKind,
     cfg: &RunConfig,
     opts: ServiceOptions,
+    go: &Go,
 ) -> Result<Job> {
     let traj = trajectory(cfg)?;
     let opts = ServiceOptions {
@@ -56,7 +58,8 @@ pub fn build<B: Bus>(
         }
         ServiceKind::Reference => {
             let window = flatflow_controller::window_len(cfg);
-            let s = ReferenceService::for_trajectory(bus, cfg, traj, window, opts)?;
+            let s =
+                ReferenceService::for_trajectory(bus, cfg, traj, window, opts)?.with_go(go.clone());
             Box::new(move || s.run().map(|_| Ran::Done))
         }
         ServiceKind::Shaper => {

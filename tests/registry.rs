@@ -10,7 +10,7 @@ use flatflow_bus::{Bus, BusError};
 use flatflow_core::config::ControllerKind;
 use flatflow_msgs::graph::{publishing, services as registry};
 use flatflow_msgs::{topics, Message, ServiceKind, Topic, TopicInfo};
-use flatflow_service::{Realtime, ServiceOptions};
+use flatflow_service::{Go, Realtime, ServiceOptions};
 use std::collections::BTreeSet;
 use std::sync::{Arc, Mutex};
 
@@ -194,7 +194,7 @@ fn every_service_opens_the_endpoints_the_registry_declares() {
     };
     for spec in publishing() {
         let bus = Noting::default();
-        let _job = services::build(&bus, spec.kind, &cfg, opts).unwrap();
+        let _job = services::build(&bus, spec.kind, &cfg, opts, &Go::default()).unwrap();
         assert_eq!(bus.topics("pub"), names(spec.produces), "{}", spec.name);
         assert_eq!(bus.topics("sub"), names(spec.consumes), "{}", spec.name);
     }

@@ -5,9 +5,11 @@
 #![deny(missing_docs)]
 
 mod endpoints;
+mod go;
 mod priority;
 
 pub use endpoints::{Checked, Counted, Endpoints};
+pub use go::{Go, GO_POLL};
 pub use priority::{set_realtime_priority, PRIORITY_RANGE};
 
 use flatflow_bus::BusError;

@@ -1,7 +1,9 @@
 //! Reference generator service: samples the minimum-snap trajectory into one window per
 //! control tick, clocked by the plant's `Clock`, one tick ahead: a window depends on its
 //! tick only, so answering clock `k` with the window of tick `k + 1` lets the shaper work
-//! on it while the plant integrates, off the path from measurement to command.
+//! on it while the plant integrates, off the path from measurement to command. The windows
+//! of ticks 0 and 1 go out at the plant's go ([`Go`]), before clock 0, when this process
+//! hears it; otherwise at the first clock.
 #![deny(missing_docs)]
 
 use flatflow_bus::{Bus, Publisher, Subscriber};
@@ -9,8 +11,9 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind, MAX_REF_POINTS};
 use flatflow_service::{
-    ref_to_msg, tick_ns, Checked, Counted, Endpoints, ServiceError, ServiceOptions,
+    ref_to_msg, tick_ns, Checked, Counted, Endpoints, Go, ServiceError, ServiceOptions, GO_POLL,
 };
+use std::time::Instant;
 
 /// The reference service, endpoints created.
 pub struct ReferenceService<B: Bus> {
@@ -24,6 +27,7 @@ pub struct ReferenceService<B: Bus> {
     ref_pub: Counted<B::Pub<msg::ReferenceWindow>>,
     endpoints: Endpoints<B>,
     opts: ServiceOptions,
+    go: Go,
 }
 
 impl<B: Bus> ReferenceService<B> {
@@ -55,7 +59,14 @@ impl<B: Bus> ReferenceService<B> {
             ref_pub: e.publisher(topics::REFERENCE_RAW)?,
             endpoints: e,
             opts,
+            go: Go::default(),
         })
+    }
+
+    /// Sends the first windows once `go` is given, before the first clock (default: a go
+    /// never given, the first windows answer the first clock).
+    pub fn with_go(self, go: Go) -> Self {
+        Self { go, ..self }
     }
 
     /// The reference of a flight along `traj` under `cfg`: windows of `len` points at the
@@ -92,7 +103,7 @@ impl<B: Bus> ReferenceService<B> {
     /// has it. Returns windows published.
     pub fn run(mut self) -> Result<u64, ServiceError> {
         loop {
-            let Some(c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
+            let Some(c) = self.next_clock()? else {
                 return Err(ServiceError::Timeout {
                     service: "reference",
                     what: "clock".into(),
@@ -106,6 +117,37 @@ impl<B: Bus> ReferenceService<B> {
             }
             self.publish_through(&c)?;
         }
+    }
+
+    /// The next clock within the timeout. Before the first one, looks at the go every
+    /// [`GO_POLL`] and, once it is given, publishes the windows of ticks 0 and 1 at once.
+    fn next_clock(&mut self) -> Result<Option<msg::Clock>, ServiceError> {
+        let deadline = Instant::now() + self.opts.timeout;
+        while self.next.is_none() {
+            if self.go.is_given() {
+                self.publish_first()?;
+                break;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            if let Some(c) = self.clock_sub.recv_timeout(left.min(GO_POLL))? {
+                return Ok(Some(c));
+            }
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        Ok(self.clock_sub.recv_timeout(left)?)
+    }
+
+    /// The windows of ticks 0 and 1 (those the flight has), as clock 0 asks for them: a
+    /// flight starts at simulated time 0, so the plant stamps tick 0 at 0 ns.
+    fn publish_first(&mut self) -> Result<(), ServiceError> {
+        self.publish_through(&msg::Clock {
+            header: SeqStamp::at(0),
+            tick: 0,
+            phase: msg::PHASE_RUNNING,
+        })
     }
 
     /// Publishes the clock's window unless it went out ahead, and the next tick's (within

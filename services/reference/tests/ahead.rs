@@ -1,12 +1,13 @@
 //! The reference answers clock `k` with the windows up to tick `k + 1` (within the flight),
-//! each once, in tick order, stamped like the plant's ticks.
+//! each once, in tick order, stamped like the plant's ticks; given the plant's go, it sends
+//! the windows of ticks 0 and 1 before clock 0.
 
 use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::trajectory::{Trajectory, TrajectoryOptions, TrajectorySpec};
 use flatflow_msgs::{self as msg, topics, SeqStamp};
 use flatflow_reference::ReferenceService;
-use flatflow_service::ServiceOptions;
+use flatflow_service::{Go, ServiceOptions};
 use std::path::Path;
 use std::time::Duration;
 
@@ -68,6 +69,40 @@ fn windows_go_out_one_tick_ahead_each_once_and_not_past_the_flight() {
     // Tick 2 (its window already out) is the last of a 3-tick flight: nothing goes out.
     clocks.publish(clock(2, msg::PHASE_RUNNING)).unwrap();
     assert_eq!(ticks(&drain(&mut windows)), []);
+    clocks.publish(clock(3, msg::PHASE_END)).unwrap();
+    assert_eq!(handle.join().unwrap().unwrap(), 3);
+}
+
+#[test]
+fn the_go_sends_the_first_two_windows_before_any_clock() {
+    let bus = InProcBus::new();
+    let mut clocks = bus.publisher(topics::CLOCK).unwrap();
+    let mut windows = bus.subscriber(topics::REFERENCE_RAW).unwrap();
+    let go = Go::default();
+    let service = ReferenceService::new(&bus, trajectory(), 0.1, 21, 3, ServiceOptions::default())
+        .unwrap()
+        .with_go(go.clone());
+    let expected = [service.window(0, 0), service.window(1, 100_000_000)];
+    let handle = std::thread::spawn(move || service.run());
+    let stamp = |k: u64| k * 100_000_000;
+
+    // Waiting for its first clock, nothing goes out before the go; at the go, ticks 0 and 1.
+    assert_eq!(ticks(&drain(&mut windows)), []);
+    go.give();
+    let first = drain(&mut windows);
+    assert_eq!(ticks(&first), [(0, stamp(0)), (1, stamp(1))]);
+    for (sent, want) in first.iter().zip(&expected) {
+        let sent = msg::ReferenceWindow {
+            header: want.header,
+            ..*sent
+        };
+        assert!(sent == *want, "window {} sent at the go differs", want.tick);
+    }
+    // Clock 0 then repeats nothing; clock 1 asks for tick 2 only.
+    clocks.publish(clock(0, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), []);
+    clocks.publish(clock(1, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), [(2, stamp(2))]);
     clocks.publish(clock(3, msg::PHASE_END)).unwrap();
     assert_eq!(handle.join().unwrap().unwrap(), 3);
 }

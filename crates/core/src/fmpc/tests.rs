@@ -88,16 +88,22 @@ fn data_update_solve_equals_fresh_solve() {
 
 /// The active-set path (warm start + exact KKT check) against Clarabel on every call, over a
 /// sequence of related and unrelated problems: same optimum (the QP's variables to 1e-3 in a
-/// flat valley, the cost to 1e-6 relative), and the exact path never costs more.
+/// flat valley, the cost to 1e-6 relative), and the exact path never costs more. At the
+/// paper's horizon (20 x 0.1 s) and at 100 Hz with a 1 s horizon (100 x 0.01 s).
 #[test]
 fn active_set_path_agrees_with_clarabel() {
+    active_set_path_agrees_at(20, DT);
+    active_set_path_agrees_at(100, 0.01);
+}
+
+fn active_set_path_agrees_at(h: usize, dt: f64) {
     let bound = Some(BoundSpec {
         tau: 0.3,
         state: Some(2),
         max: 0.5,
     });
-    let mut fast = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, false).unwrap();
-    let mut clarabel = AxisMpc::new(3, 20, DT, 10.0, 0.1, bound, true).unwrap();
+    let mut fast = AxisMpc::new(3, h, dt, 10.0, 0.1, bound, false).unwrap();
+    let mut clarabel = AxisMpc::new(3, h, dt, 10.0, 0.1, bound, true).unwrap();
     let mut seen_active_set = 0;
     let mut seed = 12345u64;
     let mut rnd = || {
@@ -108,8 +114,9 @@ fn active_set_path_agrees_with_clarabel() {
     };
     for k in 0..60 {
         let amp = if k % 10 == 0 { 6.0 * rnd() } else { 4.0 };
-        let refs: Vec<f64> = (1..=20)
-            .map(|i| amp * ((i + k) as f64 * 0.15).sin())
+        // The same reference in time at either rate (0.15 rad per 0.1 s), one step on per call.
+        let refs: Vec<f64> = (1..=h)
+            .map(|i| amp * ((i + k) as f64 * 0.15 * dt / DT).sin())
             .collect();
         let s0 = [0.3 + 0.01 * k as f64, rnd(), 0.3 * rnd()];
         let a = fast.solve(&s0, &refs).unwrap();
@@ -122,24 +129,24 @@ fn active_set_path_agrees_with_clarabel() {
         );
         assert!(
             a.cost <= b.cost * (1.0 + 1e-9) + 1e-12,
-            "tick {k}: {} vs {}",
+            "h {h} tick {k}: {} vs {}",
             a.cost,
             b.cost
         );
         assert!(
             (a.cost - b.cost).abs() <= 1e-6 * b.cost.max(1e-9),
-            "tick {k}: {} vs {}",
+            "h {h} tick {k}: {} vs {}",
             a.cost,
             b.cost
         );
         // P is ill-conditioned: equal costs allow W to differ within Clarabel's tolerance.
         for (x, y) in wa.iter().zip(&wb) {
-            assert!((x - y).abs() < 1e-3, "tick {k}: {x} vs {y}");
+            assert!((x - y).abs() < 1e-3, "h {h} tick {k}: {x} vs {y}");
         }
     }
     assert!(
         seen_active_set > 30,
-        "the active-set path should carry most ticks: {seen_active_set}"
+        "h {h}: the active-set path should carry most ticks: {seen_active_set}"
     );
 }
 
