@@ -1,9 +1,10 @@
 //! FMPC step benchmarks: one tick (QP update + solve + inverse map) at several horizons,
 //! unconstrained (linear gain), constrained with no bound active (closed form checked against
 //! the bounds), and constrained with bounds active (Clarabel on every translational axis).
+//! The flight's ticks are also timed with cold caches, as a controller service meets them.
 //! Run: `cargo bench -p flatflow-core --bench core`.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
 use flatflow_core::config::FmpcConfig;
 use flatflow_core::flatness::FlatState;
 use flatflow_core::fmpc::{AxisMpc, BoundSpec, Fmpc};
@@ -153,5 +154,41 @@ fn axis_problem() -> (Vec<f64>, Vec<f64>) {
     (vec![1.7, 0.0, 0.0], refs)
 }
 
-criterion_group!(benches, bench_fmpc, bench_flight, bench_axis_qp);
+/// The flight's ticks again, each after the caches were flushed (32 MiB written outside the
+/// timing): a controller service runs one tick per period and sleeps between, while other
+/// processes use the caches, so its matrices are usually cold when a tick starts.
+fn bench_flight_cold(c: &mut Criterion) {
+    let mut g = c.benchmark_group("fmpc_tick_in_flight_cold_cache");
+    let mut flush = vec![0u8; 32 << 20];
+    for h in [20usize, 100] {
+        let cfg = FmpcConfig {
+            horizon: h,
+            constrained: true,
+            ..Default::default()
+        };
+        let ticks = flight_ticks(&cfg, 200);
+        let mut mpc = Fmpc::new(&cfg, &MODEL, &LIMITS, DT).expect("valid config");
+        let mut i = 0;
+        g.bench_with_input(BenchmarkId::new("constrained", h), &h, |b, _| {
+            b.iter_batched(
+                || {
+                    flush.iter_mut().for_each(|x| *x = x.wrapping_add(1));
+                    i += 1;
+                    &ticks[i % ticks.len()]
+                },
+                |(z, w)| black_box(mpc.step(z, w)),
+                BatchSize::PerIteration,
+            )
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_fmpc,
+    bench_flight,
+    bench_flight_cold,
+    bench_axis_qp
+);
 criterion_main!(benches);

@@ -89,10 +89,9 @@ struct Qp {
     active: Vec<i8>,
 }
 
-/// Bound data: c = m V + phim s0.
+/// Bound data: c = m V + phim s0, kept as the map back from W = c to V.
 struct Bound {
     spec: BoundSpec,
-    m: DMatrix<f64>,
     minv: DMatrix<f64>,
     phim: DMatrix<f64>,
 }
@@ -103,10 +102,13 @@ pub struct AxisMpc {
     h: usize,
     q: f64,
     r: f64,
-    phi_s: DMatrix<f64>,
-    gam_s: DMatrix<f64>,
-    phi_y: DMatrix<f64>,
-    gam_y: DMatrix<f64>,
+    /// The chain's step s' = a s + b v: each tick's prediction is rolled out with it, not
+    /// with the stacked 3h x h matrices, which a 100-step horizon makes too big to stay in
+    /// cache between ticks (BENCHMARKS.md, FMPC step).
+    a: DMatrix<f64>,
+    b: DVector<f64>,
+    /// Hessian of the cost in V (for [`AxisMpc::qp_data`]).
+    hess: DMatrix<f64>,
     ks: DMatrix<f64>,
     kr: DMatrix<f64>,
     bound: Option<Bound>,
@@ -149,10 +151,9 @@ impl AxisMpc {
             h,
             q,
             r,
-            phi_s,
-            gam_s,
-            phi_y,
-            gam_y,
+            a,
+            b,
+            hess,
             ks,
             kr,
             bound,
@@ -167,18 +168,37 @@ impl AxisMpc {
         let s0 = DVector::from_column_slice(s0);
         let r = DVector::from_column_slice(refs);
         let v_unc = &self.ks * &s0 + &self.kr * &r;
-        let bound_ok = self
-            .bound
-            .as_ref()
-            .is_none_or(|b| max_abs(&b.command(&v_unc, &s0)) <= b.spec.max * (1.0 + 1e-9));
-        let (v, outcome, iterations) = if bound_ok && !self.always_solve {
-            (v_unc, AxisOutcome::ClosedForm, 0)
-        } else if let Some(v) = self.warm_active_set(&s0, &r) {
-            (v, AxisOutcome::ActiveSet, 0)
-        } else {
-            self.solve_qp(&s0, &r)?
+        let states = self.rollout(&s0, &v_unc);
+        let bound_ok = self.bound.as_ref().is_none_or(|b| {
+            b.quantity(&v_unc, &states)
+                .all(|c| c.abs() <= b.spec.max * (1.0 + 1e-9))
+        });
+        if bound_ok && !self.always_solve {
+            return Ok(self.solution(&r, v_unc, states, AxisOutcome::ClosedForm, 0));
+        }
+        let (v, outcome, iterations) = match self.warm_active_set(&s0, &r) {
+            Some(v) => (v, AxisOutcome::ActiveSet, 0),
+            None => self.solve_qp(&s0, &r)?,
         };
-        Ok(self.solution(&s0, &r, v, outcome, iterations))
+        let states = self.rollout(&s0, &v);
+        Ok(self.solution(&r, v, states, outcome, iterations))
+    }
+
+    /// s_1 .. s_h from s0 under v, each padded to 3 entries: phi_s s0 + gam_s v by recursion.
+    fn rollout(&self, s0: &DVector<f64>, v: &DVector<f64>) -> Vec<[f64; 3]> {
+        let n = self.order;
+        let mut s = [0.0; 3];
+        s[..n].copy_from_slice(s0.as_slice());
+        v.iter()
+            .map(|&vk| {
+                let mut next = [0.0; 3];
+                for (i, x) in next.iter_mut().enumerate().take(n) {
+                    *x = (0..n).map(|j| self.a[(i, j)] * s[j]).sum::<f64>() + self.b[i] * vk;
+                }
+                s = next;
+                next
+            })
+            .collect()
     }
 
     /// Starts from the last active set shifted by one tick and refines it with a few exact
@@ -233,29 +253,21 @@ impl AxisMpc {
 
     fn solution(
         &self,
-        s0: &DVector<f64>,
         r: &DVector<f64>,
         v: DVector<f64>,
+        states: Vec<[f64; 3]>,
         outcome: AxisOutcome,
         iterations: u32,
     ) -> AxisSolution {
-        let s = &self.phi_s * s0 + &self.gam_s * &v;
-        let states = (0..self.h)
-            .map(|k| {
-                std::array::from_fn(|i| {
-                    if i < self.order {
-                        s[k * self.order + i]
-                    } else {
-                        0.0
-                    }
-                })
-            })
-            .collect();
-        let y = &self.phi_y * s0 + &self.gam_y * &v;
-        let cost = 0.5 * self.q * (y - r).norm_squared() + 0.5 * self.r * v.norm_squared();
+        // The output is the chain's first state: y_k = s_{k+1}[0].
+        let tracking: f64 = states
+            .iter()
+            .zip(r.iter())
+            .map(|(s, r)| (s[0] - r).powi(2))
+            .sum();
+        let cost = 0.5 * self.q * tracking + 0.5 * self.r * v.norm_squared();
         let active_bounds = self.bound.as_ref().map_or(0, |b| {
-            b.command(&v, s0)
-                .iter()
+            b.quantity(&v, &states)
                 .filter(|c| c.abs() >= b.spec.max * (1.0 - 1e-6))
                 .count() as u32
         });
@@ -281,33 +293,30 @@ impl AxisMpc {
     pub fn qp_data(&self, s0: &[f64], refs: &[f64]) -> Option<QpData> {
         let qp = self.qp.as_ref()?;
         let g = &qp.gs * DVector::from_column_slice(s0) + &qp.gr * DVector::from_column_slice(refs);
-        let (p, a, b) = qp_matrices(&self.hessian(), self.bound.as_ref(), self.h);
+        let (p, a, b) = qp_matrices(&self.hess, self.bound.as_ref(), self.h);
         Some((p, g.as_slice().to_vec(), a, b))
     }
 
     /// The bounded quantity c = M V + phim s0 of a plan (None without bounds).
     pub fn bounded_quantity(&self, s0: &[f64], v: &[f64]) -> Option<Vec<f64>> {
         let b = self.bound.as_ref()?;
-        let c = b.command(
-            &DVector::from_column_slice(v),
-            &DVector::from_column_slice(s0),
-        );
-        Some(c.as_slice().to_vec())
-    }
-
-    fn hessian(&self) -> DMatrix<f64> {
-        self.gam_y.transpose() * &self.gam_y * self.q + DMatrix::identity(self.h, self.h) * self.r
+        let v = DVector::from_column_slice(v);
+        let states = self.rollout(&DVector::from_column_slice(s0), &v);
+        Some(b.quantity(&v, &states).collect())
     }
 }
 
 impl Bound {
-    fn command(&self, v: &DVector<f64>, s0: &DVector<f64>) -> DVector<f64> {
-        &self.m * v + &self.phim * s0
+    /// c_k = tau v_k + s_{k+1}[state] of a plan with predicted `states` (= M V + phim s0).
+    fn quantity<'a>(
+        &'a self,
+        v: &'a DVector<f64>,
+        states: &'a [[f64; 3]],
+    ) -> impl Iterator<Item = f64> + 'a {
+        v.iter()
+            .zip(states)
+            .map(|(&vk, s)| self.spec.tau * vk + self.spec.state.map_or(0.0, |j| s[j]))
     }
-}
-
-fn max_abs(v: &DVector<f64>) -> f64 {
-    v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
 /// Stacked predictions s_1..s_h = phi_s s0 + gam_s V.
@@ -353,13 +362,8 @@ fn bound_matrices(
             }
         }
     }
-    let minv = (m.clone().try_inverse()).ok_or(SetupError::Singular("bound map"))?;
-    Ok(Bound {
-        spec,
-        m,
-        minv,
-        phim,
-    })
+    let minv = m.try_inverse().ok_or(SetupError::Singular("bound map"))?;
+    Ok(Bound { spec, minv, phim })
 }
 
 /// P, A, b of the QP in W (A W <= b; no rows when unbounded).
@@ -502,4 +506,42 @@ fn dense_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
         colptr.push(rowval.len());
     }
     CscMatrix::new(m, n, colptr, rowval, nzval)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The per-tick rollout and bound quantity are the stacked prediction phi_s s0 + gam_s V
+    /// and M V + phim s0 the QP is built from, at the paper's horizon and at 100 x 0.01 s.
+    #[test]
+    fn the_rollout_is_the_stacked_prediction() {
+        for (h, dt) in [(20, 0.1), (100, 0.01)] {
+            for order in 1..=3 {
+                let spec = BoundSpec {
+                    tau: 0.3,
+                    state: (order > 1).then_some(order - 1),
+                    max: 1.0,
+                };
+                let axis = AxisMpc::new(order, h, dt, 10.0, 0.1, Some(spec), false).unwrap();
+                let s0 = DVector::from_fn(order, |i, _| 0.7 - 0.4 * i as f64);
+                let v = DVector::from_fn(h, |k, _| (0.37 * k as f64).sin() * 3.0);
+                let (phi_s, gam_s) = prediction(&axis.a, &axis.b, h);
+                let stacked = &phi_s * &s0 + &gam_s * &v;
+                let rolled = axis.rollout(&s0, &v);
+                for k in 0..h {
+                    for i in 0..order {
+                        let (x, y) = (rolled[k][i], stacked[k * order + i]);
+                        assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{x} vs {y}");
+                    }
+                }
+                let b = bound_matrices(spec, order, h, &phi_s, &gam_s).unwrap();
+                let m = b.minv.clone().try_inverse().unwrap();
+                let want = &m * &v + &b.phim * &s0;
+                for (x, y) in b.quantity(&v, &rolled).zip(want.iter()) {
+                    assert!((x - y).abs() <= 1e-9 * (1.0 + y.abs()), "{x} vs {y}");
+                }
+            }
+        }
+    }
 }
