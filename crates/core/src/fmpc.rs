@@ -25,6 +25,7 @@ use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder, DefaultSolver, S
 use nalgebra::{DMatrix, DVector};
 
 mod axis;
+mod lq;
 pub use axis::{AxisMpc, AxisOutcome, AxisSolution, BoundSpec, QpData, SetupError, SolveError};
 
 /// Why an FMPC could not be built.

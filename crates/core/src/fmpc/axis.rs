@@ -1,5 +1,6 @@
 //! One axis of the FMPC: a condensed QP over an integrator chain, built once.
 
+use super::lq::LqTracker;
 use super::{chain_zoh, new_solver, status_ok};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::implementations::default::{DataUpdateError, SolverError};
@@ -109,8 +110,8 @@ pub struct AxisMpc {
     b: DVector<f64>,
     /// Hessian of the cost in V (for [`AxisMpc::qp_data`]).
     hess: DMatrix<f64>,
-    ks: DMatrix<f64>,
-    kr: DMatrix<f64>,
+    /// The unconstrained optimum, each tick.
+    lq: LqTracker,
     bound: Option<Bound>,
     qp: Option<Qp>,
     always_solve: bool,
@@ -134,9 +135,7 @@ impl AxisMpc {
         let phi_y = phi_s.select_rows(&rows);
         let gam_y = gam_s.select_rows(&rows);
         let hess = gam_y.transpose() * &gam_y * q + DMatrix::identity(h, h) * r;
-        let hinv = (hess.clone().try_inverse()).ok_or(SetupError::Singular("Hessian"))?;
-        let ks = -(&hinv * gam_y.transpose() * &phi_y * q);
-        let kr = &hinv * gam_y.transpose() * q;
+        let lq = LqTracker::new(&a, &b, h, q, r).ok_or(SetupError::Singular("LQ input weight"))?;
         let bound = bound
             .map(|spec| bound_matrices(spec, order, h, &phi_s, &gam_s))
             .transpose()?;
@@ -154,8 +153,7 @@ impl AxisMpc {
             a,
             b,
             hess,
-            ks,
-            kr,
+            lq,
             bound,
             qp,
             always_solve,
@@ -165,9 +163,9 @@ impl AxisMpc {
     /// Solves for initial state `s0` (length = order) and output reference `refs` (length h);
     /// an error says why Clarabel gave no solution.
     pub fn solve(&mut self, s0: &[f64], refs: &[f64]) -> Result<AxisSolution, SolveError> {
+        let v_unc = self.lq.inputs(s0, refs);
         let s0 = DVector::from_column_slice(s0);
         let r = DVector::from_column_slice(refs);
-        let v_unc = &self.ks * &s0 + &self.kr * &r;
         let states = self.rollout(&s0, &v_unc);
         let bound_ok = self.bound.as_ref().is_none_or(|b| {
             b.quantity(&v_unc, &states)
@@ -283,9 +281,7 @@ impl AxisMpc {
 
     /// The unconstrained optimum (closed-form LQ solution), for tests and comparisons.
     pub fn unconstrained(&self, s0: &[f64], refs: &[f64]) -> Vec<f64> {
-        let v =
-            &self.ks * DVector::from_column_slice(s0) + &self.kr * DVector::from_column_slice(refs);
-        v.as_slice().to_vec()
+        self.lq.inputs(s0, refs).as_slice().to_vec()
     }
 
     /// The QP a generic solver would see, in the bounded variables W:
@@ -512,10 +508,11 @@ fn dense_csc(a: &DMatrix<f64>) -> CscMatrix<f64> {
 mod tests {
     use super::*;
 
-    /// The per-tick rollout and bound quantity are the stacked prediction phi_s s0 + gam_s V
-    /// and M V + phim s0 the QP is built from, at the paper's horizon and at 100 x 0.01 s.
+    /// The per-tick unconstrained optimum, rollout and bound quantity are the condensed
+    /// optimum, the stacked prediction phi_s s0 + gam_s V and the M V + phim s0 the QP is
+    /// built from, at the paper's horizon and at 100 x 0.01 s.
     #[test]
-    fn the_rollout_is_the_stacked_prediction() {
+    fn the_per_tick_recursions_are_the_condensed_problem() {
         for (h, dt) in [(20, 0.1), (100, 0.01)] {
             for order in 1..=3 {
                 let spec = BoundSpec {
@@ -534,6 +531,20 @@ mod tests {
                         let (x, y) = (rolled[k][i], stacked[k * order + i]);
                         assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{x} vs {y}");
                     }
+                }
+                // The unconstrained optimum is the condensed one: -H^-1 gam_y' q (phi_y s0 - r).
+                let rows: Vec<usize> = (0..h).map(|k| k * order).collect();
+                let (phi_y, gam_y) = (phi_s.select_rows(&rows), gam_s.select_rows(&rows));
+                let refs = DVector::from_fn(h, |k, _| (0.21 * k as f64).cos() * 2.0);
+                let grad = gam_y.transpose() * (&phi_y * &s0 - &refs) * 10.0;
+                let condensed = -axis.hess.clone().cholesky().unwrap().solve(&grad);
+                let riccati = axis.lq.inputs(s0.as_slice(), refs.as_slice());
+                let scale = condensed.amax();
+                for (x, y) in riccati.iter().zip(condensed.iter()) {
+                    assert!(
+                        (x - y).abs() <= 1e-8 * scale,
+                        "h {h} order {order}: {x} vs {y}"
+                    );
                 }
                 let b = bound_matrices(spec, order, h, &phi_s, &gam_s).unwrap();
                 let m = b.minv.clone().try_inverse().unwrap();
