@@ -4,7 +4,9 @@
 //! integrator (z; input: zdd) and a single integrator (yaw; input: yaw rate), discretized
 //! exactly with a zero-order hold. The cost of eq. 23 is diagonal, so the QP of eqs. 23-27
 //! separates into one small QP per axis; each is condensed (states eliminated through eq. 24)
-//! and built once. Unconstrained, its optimum is a fixed linear gain. With input limits
+//! and built once. Unconstrained, its optimum is linear in the state and the references,
+//! computed each tick by the Riccati recursion of the same LQ problem (O(h), no h x h gain
+//! to read); the predicted states are rolled out with the chain's step. With input limits
 //! (beyond the paper), each axis bounds the linearized command c_k = tau * v_k + s_k[j]
 //! (tilt ~ (tau_theta * xddd + xdd) / g, vertical speed = tau_z * zdd + zd, yaw rate = psid);
 //! in the variables W = c the bounds are a plain box. Each tick an axis tries, in order: the

@@ -46,7 +46,7 @@ pub struct BoundSpec {
 /// How an axis reached its optimum.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AxisOutcome {
-    /// Unconstrained optimum (the linear gain) satisfied every bound, so it is the QP optimum.
+    /// Unconstrained optimum (the LQ solution) satisfied every bound, so it is the QP optimum.
     ClosedForm,
     /// Clarabel solved it.
     Solved,
