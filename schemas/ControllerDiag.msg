@@ -1,6 +1,6 @@
 # Deterministic controller diagnostics, one per tick.
 # status: 0 solved, 1 solved with reduced accuracy, 2 solve failed (fallback used),
-# 3 closed form (no bound active, QP optimum taken from the linear gain), 4 PD (no QP),
+# 3 closed form (no bound active, QP optimum = the unconstrained LQ optimum), 4 PD (no QP),
 # 5 previous active set verified optimal by its KKT conditions (no solver call).
 # failure, why this tick fell back (status 2): 0 none, 1 unusable input (non-finite flat state
 # or a window shorter than the horizon), 2 Clarabel refused the data update, 3 Clarabel

@@ -5,8 +5,8 @@
 # it was computed from published by the estimator, the command published by the controller,
 # received by the plant, applied by the plant (the instant from which the vehicle flies it; our
 # plant applies a command from its arrival, so applied = received). All four are 0 when no
-# command of this tick was applied within the tick. Offsets
-# taken on other machines than the plant's are only as good as their clocks' agreement.
+# command of this tick was applied within the tick. Offsets taken on other machines than the
+# plant's are only as good as their clocks' agreement.
 # jitter_ns: how late the tick's measurement was published against its schedule.
 # command_age_ticks: ticks since the newest command taken. failsafe: 1 when the plant held
 # hover because its newest command was too old.

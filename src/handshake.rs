@@ -141,7 +141,10 @@ impl Greeter {
                 let deadline = Instant::now() + period;
                 while let Some(left) = deadline.checked_duration_since(Instant::now()) {
                     match answers.recv_timeout(left) {
-                        Ok(Some(h)) if h.service() == "plant" && h.go == 1 => return go.give(),
+                        Ok(Some(h)) if h.service() == "plant" && h.go == 1 => {
+                            go.give();
+                            return;
+                        }
                         Ok(Some(h)) => {
                             let before = heard;
                             heard |= flatflow_msgs::service_bit(h.service());

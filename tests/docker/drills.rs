@@ -38,7 +38,8 @@ struct Flight {
 }
 
 impl Flight {
-    /// Starts the flight detached (everything but `report`), waits for tick 0.
+    /// Starts the flight detached (everything but `report`), waits for the plant's wall-clock
+    /// anchor of tick 0 (logged one control period before tick 0).
     fn start(p: Project) -> Self {
         let up = p.run(&VARS, &["up", "-d", "plant"]);
         assert!(up.ok, "compose up -d failed:\n{}", up.text);

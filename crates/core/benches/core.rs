@@ -1,5 +1,5 @@
 //! FMPC step benchmarks: one tick (QP update + solve + inverse map) at several horizons,
-//! unconstrained (linear gain), constrained with no bound active (closed form checked against
+//! unconstrained (the LQ optimum), constrained with no bound active (closed form checked against
 //! the bounds), and constrained with bounds active (Clarabel on every translational axis).
 //! The flight's ticks are also timed with cold caches, as a controller service meets them.
 //! Run: `cargo bench -p flatflow-core --bench core`.

@@ -7,7 +7,7 @@
 //! and built once. Unconstrained, its optimum is linear in the state and the references,
 //! computed each tick by the Riccati recursion of the same LQ problem (O(h), no h x h gain
 //! to read); the predicted states are rolled out with the chain's step. With input limits
-//! (beyond the paper), each axis bounds the linearized command c_k = tau * v_k + s_k[j]
+//! (beyond the paper), each axis bounds the linearized command c_k = tau * v_k + s_{k+1}[j]
 //! (tilt ~ (tau_theta * xddd + xdd) / g, vertical speed = tau_z * zdd + zd, yaw rate = psid);
 //! in the variables W = c the bounds are a plain box. Each tick an axis tries, in order: the
 //! closed-form optimum (kept if it violates no bound); the previous tick's active set shifted

@@ -266,7 +266,7 @@ pub const STATUS_SOLVED: u8 = 0;
 pub const STATUS_ALMOST_SOLVED: u8 = 1;
 /// Diagnostics status: solve failed, fallback used.
 pub const STATUS_FAILED: u8 = 2;
-/// Diagnostics status: no bound active; the optimum is the closed-form linear gain.
+/// Diagnostics status: no bound active; the optimum is the unconstrained (LQ) one.
 pub const STATUS_CLOSED_FORM: u8 = 3;
 /// Diagnostics status: PD controller, no QP.
 pub const STATUS_PD: u8 = 4;

@@ -96,17 +96,7 @@ fn fraction(step: &Range<Instant>, at: Instant) -> f64 {
 
 impl<B: Bus> Plant<B> {
     pub(crate) fn run_realtime(mut self, rt: Realtime) -> Result<PlantStats, ServiceError> {
-        // Tick 0 one control period after the go: the reference sends the windows of ticks 0
-        // and 1 at the go, so tick 0's window is ahead of its measurement like every later one.
-        let lead =
-            Duration::from_secs_f64((self.meas_ns * self.meas_per_tick) as f64 * 1e-9 / rt.speed);
-        let start = Instant::now() + lead;
-        // The wall-clock anchor of tick 0, for whoever lines up outside events with ticks
-        // (the container fault drills read it from the plant's log).
-        tracing::info!(
-            "real-time flight starts: tick 0 at unix time {:.3} s",
-            (wall_ns() + lead.as_nanos() as u64) as f64 * 1e-9
-        );
+        let start = self.tick0(rt);
         let wall =
             |stamp_ns: u64| start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / rt.speed);
         let step_ns = self.meas_ns / self.steps_per_meas;
@@ -168,6 +158,21 @@ impl<B: Bus> Plant<B> {
         // loses /plant/realtime records too; the container fault drills read this line).
         tracing::info!("real-time flight over: failsafe gaps (first-last tick): {gaps}");
         self.finish(index)
+    }
+
+    /// When tick 0 is flown: one control period (simulated) from now, the run's start (just
+    /// after the go, or after `--startup-grace-ms`). The reference sends the windows of ticks 0 and 1 at the go, so tick 0's
+    /// window is ahead of its measurement like every later one.
+    fn tick0(&self, rt: Realtime) -> Instant {
+        let lead =
+            Duration::from_secs_f64((self.meas_ns * self.meas_per_tick) as f64 * 1e-9 / rt.speed);
+        // The wall-clock anchor of tick 0, for whoever lines up outside events with ticks
+        // (the container fault drills read it from the plant's log).
+        tracing::info!(
+            "real-time flight starts: tick 0 at unix time {:.3} s",
+            (wall_ns() + lead.as_nanos() as u64) as f64 * 1e-9
+        );
+        Instant::now() + lead
     }
 
     /// Takes commands as they arrive until `deadline` (blocking on the subscriber, no

@@ -21,7 +21,7 @@ pub struct ReferenceService<B: Bus> {
     dt: f64,
     len: usize,
     ticks: u64,
-    /// The next tick without a published window (None before the first clock).
+    /// The next tick without a published window (None before the go or the first clock).
     next: Option<u64>,
     clock_sub: Checked<B::Sub<msg::Clock>>,
     ref_pub: Counted<B::Pub<msg::ReferenceWindow>>,
@@ -151,7 +151,8 @@ impl<B: Bus> ReferenceService<B> {
     }
 
     /// Publishes the clock's window unless it went out ahead, and the next tick's (within
-    /// the flight). Starts at the first clock seen; ticks whose clocks never came get none.
+    /// the flight). Starts at the go or else at the first clock seen; ticks whose clocks never
+    /// came get none.
     fn publish_through(&mut self, c: &msg::Clock) -> Result<(), ServiceError> {
         let from = self.next.map_or(c.tick, |n| n.max(c.tick));
         let last = if c.tick + 1 < self.ticks {

@@ -104,8 +104,8 @@ pub struct AxisMpc {
     q: f64,
     r: f64,
     /// The chain's step s' = a s + b v: each tick's prediction is rolled out with it, not
-    /// with the stacked 3h x h matrices, which a 100-step horizon makes too big to stay in
-    /// cache between ticks (BENCHMARKS.md, FMPC step).
+    /// with the stacked (order h) x h matrices, which a 100-step horizon makes too big to stay
+    /// in cache between ticks (BENCHMARKS.md, FMPC step).
     a: DMatrix<f64>,
     b: DVector<f64>,
     /// Hessian of the cost in V (for [`AxisMpc::qp_data`]).
@@ -279,7 +279,7 @@ impl AxisMpc {
         }
     }
 
-    /// The unconstrained optimum (closed-form LQ solution), for tests and comparisons.
+    /// The unconstrained optimum (the LQ solution), for tests and comparisons.
     pub fn unconstrained(&self, s0: &[f64], refs: &[f64]) -> Vec<f64> {
         self.lq.inputs(s0, refs).as_slice().to_vec()
     }
