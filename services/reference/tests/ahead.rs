@@ -106,3 +106,26 @@ fn the_go_sends_the_first_two_windows_before_any_clock() {
     clocks.publish(clock(3, msg::PHASE_END)).unwrap();
     assert_eq!(handle.join().unwrap().unwrap(), 3);
 }
+
+#[test]
+fn a_go_seen_after_clock_0_repeats_no_window() {
+    let bus = InProcBus::new();
+    let mut clocks = bus.publisher(topics::CLOCK).unwrap();
+    let mut windows = bus.subscriber(topics::REFERENCE_RAW).unwrap();
+    let go = Go::default();
+    let service = ReferenceService::new(&bus, trajectory(), 0.1, 21, 3, ServiceOptions::default())
+        .unwrap()
+        .with_go(go.clone());
+    let handle = std::thread::spawn(move || service.run());
+    let stamp = |k: u64| k * 100_000_000;
+
+    // Clock 0 before the go: windows 0 and 1 answer it; the go afterwards sends nothing more.
+    clocks.publish(clock(0, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), [(0, stamp(0)), (1, stamp(1))]);
+    go.give();
+    assert_eq!(ticks(&drain(&mut windows)), []);
+    clocks.publish(clock(1, msg::PHASE_RUNNING)).unwrap();
+    assert_eq!(ticks(&drain(&mut windows)), [(2, stamp(2))]);
+    clocks.publish(clock(3, msg::PHASE_END)).unwrap();
+    assert_eq!(handle.join().unwrap().unwrap(), 3);
+}
