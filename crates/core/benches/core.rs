@@ -109,16 +109,24 @@ fn flight_ticks(cfg: &FmpcConfig, n: usize) -> Vec<(FlatState, Vec<RefSample>)> 
     out
 }
 
+/// The constrained flight's ticks at horizon `h` and a fresh controller to replay them.
+fn flight(h: usize) -> (Vec<(FlatState, Vec<RefSample>)>, Fmpc) {
+    let cfg = FmpcConfig {
+        horizon: h,
+        constrained: true,
+        ..Default::default()
+    };
+    let ticks = flight_ticks(&cfg, 200);
+    (
+        ticks,
+        Fmpc::new(&cfg, &MODEL, &LIMITS, DT).expect("valid config"),
+    )
+}
+
 fn bench_flight(c: &mut Criterion) {
     let mut g = c.benchmark_group("fmpc_tick_in_flight");
     for h in [20usize, 50, 100] {
-        let cfg = FmpcConfig {
-            horizon: h,
-            constrained: true,
-            ..Default::default()
-        };
-        let ticks = flight_ticks(&cfg, 200);
-        let mut mpc = Fmpc::new(&cfg, &MODEL, &LIMITS, DT).expect("valid config");
+        let (ticks, mut mpc) = flight(h);
         let mut i = 0;
         g.bench_with_input(BenchmarkId::new("constrained", h), &h, |b, _| {
             b.iter(|| {
@@ -161,13 +169,7 @@ fn bench_flight_cold(c: &mut Criterion) {
     let mut g = c.benchmark_group("fmpc_tick_in_flight_cold_cache");
     let mut flush = vec![0u8; 32 << 20];
     for h in [20usize, 100] {
-        let cfg = FmpcConfig {
-            horizon: h,
-            constrained: true,
-            ..Default::default()
-        };
-        let ticks = flight_ticks(&cfg, 200);
-        let mut mpc = Fmpc::new(&cfg, &MODEL, &LIMITS, DT).expect("valid config");
+        let (ticks, mut mpc) = flight(h);
         let mut i = 0;
         g.bench_with_input(BenchmarkId::new("constrained", h), &h, |b, _| {
             b.iter_batched(

@@ -73,15 +73,28 @@ fn windows_go_out_one_tick_ahead_each_once_and_not_past_the_flight() {
     assert_eq!(handle.join().unwrap().unwrap(), 3);
 }
 
+/// A clock publisher, a window subscriber, and a 3-tick reference listening for `go`.
+fn with_go(
+    bus: &InProcBus,
+) -> (
+    impl Publisher<msg::Clock>,
+    impl Subscriber<msg::ReferenceWindow>,
+    Go,
+    ReferenceService<InProcBus>,
+) {
+    let clocks = bus.publisher(topics::CLOCK).unwrap();
+    let windows = bus.subscriber(topics::REFERENCE_RAW).unwrap();
+    let go = Go::default();
+    let service = ReferenceService::new(bus, trajectory(), 0.1, 21, 3, ServiceOptions::default())
+        .unwrap()
+        .with_go(go.clone());
+    (clocks, windows, go, service)
+}
+
 #[test]
 fn the_go_sends_the_first_two_windows_before_any_clock() {
     let bus = InProcBus::new();
-    let mut clocks = bus.publisher(topics::CLOCK).unwrap();
-    let mut windows = bus.subscriber(topics::REFERENCE_RAW).unwrap();
-    let go = Go::default();
-    let service = ReferenceService::new(&bus, trajectory(), 0.1, 21, 3, ServiceOptions::default())
-        .unwrap()
-        .with_go(go.clone());
+    let (mut clocks, mut windows, go, service) = with_go(&bus);
     let expected = [service.window(0, 0), service.window(1, 100_000_000)];
     let handle = std::thread::spawn(move || service.run());
     let stamp = |k: u64| k * 100_000_000;
@@ -110,12 +123,7 @@ fn the_go_sends_the_first_two_windows_before_any_clock() {
 #[test]
 fn a_go_seen_after_clock_0_repeats_no_window() {
     let bus = InProcBus::new();
-    let mut clocks = bus.publisher(topics::CLOCK).unwrap();
-    let mut windows = bus.subscriber(topics::REFERENCE_RAW).unwrap();
-    let go = Go::default();
-    let service = ReferenceService::new(&bus, trajectory(), 0.1, 21, 3, ServiceOptions::default())
-        .unwrap()
-        .with_go(go.clone());
+    let (mut clocks, mut windows, go, service) = with_go(&bus);
     let handle = std::thread::spawn(move || service.run());
     let stamp = |k: u64| k * 100_000_000;
 

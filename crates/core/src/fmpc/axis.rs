@@ -163,10 +163,9 @@ impl AxisMpc {
     /// Solves for initial state `s0` (length = order) and output reference `refs` (length h);
     /// an error says why Clarabel gave no solution.
     pub fn solve(&mut self, s0: &[f64], refs: &[f64]) -> Result<AxisSolution, SolveError> {
-        let v_unc = self.lq.inputs(s0, refs);
+        let (v_unc, states) = self.lq.plan(s0, refs);
         let s0 = DVector::from_column_slice(s0);
         let r = DVector::from_column_slice(refs);
-        let states = self.rollout(&s0, &v_unc);
         let bound_ok = self.bound.as_ref().is_none_or(|b| {
             b.quantity(&v_unc, &states)
                 .all(|c| c.abs() <= b.spec.max * (1.0 + 1e-9))
@@ -281,7 +280,7 @@ impl AxisMpc {
 
     /// The unconstrained optimum (the LQ solution), for tests and comparisons.
     pub fn unconstrained(&self, s0: &[f64], refs: &[f64]) -> Vec<f64> {
-        self.lq.inputs(s0, refs).as_slice().to_vec()
+        self.lq.plan(s0, refs).0.as_slice().to_vec()
     }
 
     /// The QP a generic solver would see, in the bounded variables W:
@@ -538,7 +537,7 @@ mod tests {
                 let refs = DVector::from_fn(h, |k, _| (0.21 * k as f64).cos() * 2.0);
                 let grad = gam_y.transpose() * (&phi_y * &s0 - &refs) * 10.0;
                 let condensed = -axis.hess.clone().cholesky().unwrap().solve(&grad);
-                let riccati = axis.lq.inputs(s0.as_slice(), refs.as_slice());
+                let (riccati, _) = axis.lq.plan(s0.as_slice(), refs.as_slice());
                 let scale = condensed.amax();
                 for (x, y) in riccati.iter().zip(condensed.iter()) {
                     assert!(

@@ -65,8 +65,9 @@ impl LqTracker {
         })
     }
 
-    /// The optimal v_0 .. v_{h-1} from `s0` for references r_0 .. r_{h-1} (r_k for s_{k+1}).
-    pub(crate) fn inputs(&self, s0: &[f64], refs: &[f64]) -> DVector<f64> {
+    /// The optimal v_0 .. v_{h-1} from `s0` for references r_0 .. r_{h-1} (r_k for s_{k+1}),
+    /// with the states s_1 .. s_h they lead to (the forward pass computes both).
+    pub(crate) fn plan(&self, s0: &[f64], refs: &[f64]) -> (DVector<f64>, Vec<[f64; 3]>) {
         let h = self.steps.len();
         // p_{k+1} for k = 0..h-1: p_h = -q C' r_{h-1}, p_k = (a - b K_k)' p_{k+1} - q C' r_{k-1}.
         let mut ahead = vec![Vector3::zeros(); h];
@@ -77,13 +78,16 @@ impl LqTracker {
             p = self.steps[k].back * p;
         }
         let mut s = Vector3::from_fn(|i, _| s0.get(i).copied().unwrap_or(0.0));
-        DVector::from_iterator(
+        let mut states = Vec::with_capacity(h);
+        let v = DVector::from_iterator(
             h,
             self.steps.iter().zip(&ahead).map(|(step, p)| {
                 let v = -step.gain.dot(&s) - step.feedforward.dot(p);
                 s = self.a * s + self.b * v;
+                states.push([s.x, s.y, s.z]);
                 v
             }),
-        )
+        );
+        (v, states)
     }
 }
