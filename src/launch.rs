@@ -192,9 +192,8 @@ fn child_args(
             "--max-command-age".into(),
             rt.max_command_age_ticks.to_string(),
         ]);
-        // The logger's bag writing (zstd chunks) must not hold a core against the control
-        // path at the same FIFO priority (FIFO does not preempt its equal): default policy.
-        if let (Some(p), false) = (rt.priority, kind == ServiceKind::Logger) {
+        // Each service takes its own rank from it (`flatflow_service::priority_for`).
+        if let Some(p) = rt.priority {
             a.extend(["--rt-priority".into(), p.to_string()]);
         }
     }

@@ -1,8 +1,8 @@
 //! Real-time mode across processes, over zenoh and over iceoryx2: the controller process is
 //! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
 //! the gap, and hand control back to a restarted controller. A stand-in controller that answers
-//! after a known delay shows when a command is applied. `--rt-priority` puts every service
-//! process but the logger under SCHED_FIFO.
+//! after a known delay shows when a command is applied. `--rt-priority P` puts the control
+//! path under SCHED_FIFO at P, the reference and the shaper at P - 1, and not the logger.
 
 mod common;
 
@@ -216,7 +216,7 @@ fn children_of(pid: u32) -> Vec<(u32, u32, u32)> {
 }
 
 #[test]
-fn rt_priority_puts_the_control_path_under_sched_fifo_and_not_the_logger() {
+fn rt_priority_ranks_the_control_path_first_then_the_next_ticks_work_and_not_the_logger() {
     const SCHED_OTHER: u32 = 0;
     const SCHED_FIFO: u32 = 1;
     let dir = tmp();
@@ -245,24 +245,20 @@ fn rt_priority_puts_the_control_path_under_sched_fifo_and_not_the_logger() {
         .expect("flatflow run starts");
     // Each service sets its own policy once started: look (at most 200 times) until all six
     // show theirs, or the flight is over; the last look is what is judged.
-    let wanted = |logger: bool| {
-        if logger {
-            (SCHED_OTHER, 0)
-        } else {
-            (SCHED_FIFO, 7)
-        }
+    let wanted = |service: &str| match service {
+        "logger" => (SCHED_OTHER, 0),
+        "reference" | "shaper" => (SCHED_FIFO, 6),
+        _ => (SCHED_FIFO, 7),
     };
-    let settled = |seen: &[(u32, bool, u32, u32)]| {
-        seen.len() == 6
-            && seen.iter().filter(|s| s.1).count() == 1
-            && seen.iter().all(|s| (s.2, s.3) == wanted(s.1))
+    let settled = |seen: &[(u32, String, u32, u32)]| {
+        seen.len() == 6 && seen.iter().all(|s| (s.2, s.3) == wanted(&s.1))
     };
     let mut seen = Vec::new();
     for _ in 0..200 {
-        // Whether each is the logger, read while it runs (its /proc entry goes with it).
+        // Which service each is, read while it runs (its /proc entry goes with it).
         seen = children_of(run.id())
             .into_iter()
-            .map(|(pid, policy, prio)| (pid, is_logger(pid), policy, prio))
+            .map(|(pid, policy, prio)| (pid, service_of(pid), policy, prio))
             .collect::<Vec<_>>();
         if settled(&seen) || run.try_wait().ok().flatten().is_some() {
             break;
@@ -276,24 +272,32 @@ fn rt_priority_puts_the_control_path_under_sched_fifo_and_not_the_logger() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert_eq!(seen.len(), 6, "six service processes: {seen:?}");
-    assert_eq!(
-        seen.iter().filter(|s| s.1).count(),
-        1,
-        "one logger: {seen:?}"
-    );
-    for (pid, logger, policy, prio) in seen {
+    let mut names: Vec<&str> = seen.iter().map(|s| s.1.as_str()).collect();
+    names.sort_unstable();
+    let all = [
+        "controller",
+        "estimator",
+        "logger",
+        "plant",
+        "reference",
+        "shaper",
+    ];
+    assert_eq!(names, all, "one process per service: {seen:?}");
+    for (pid, service, policy, prio) in &seen {
         assert_eq!(
-            (policy, prio),
-            wanted(logger),
-            "process {pid} (logger: {logger})"
+            (*policy, *prio),
+            wanted(service),
+            "process {pid} ({service})"
         );
     }
 }
 
-/// Whether the process is a `flatflow service logger` (from its command line).
-fn is_logger(pid: u32) -> bool {
+/// The service a `flatflow service NAME` process runs (from its command line; "" if none).
+fn service_of(pid: u32) -> String {
     let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).unwrap_or_default();
     let args: Vec<&[u8]> = cmdline.split(|b| *b == 0).collect();
     args.windows(2)
-        .any(|w| w == [&b"service"[..], &b"logger"[..]])
+        .find(|w| w[0] == b"service")
+        .map(|w| String::from_utf8_lossy(w[1]).into_owned())
+        .unwrap_or_default()
 }

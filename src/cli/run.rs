@@ -297,7 +297,7 @@ pub fn fly_watched(
     let mut watcher = None;
     if transport == TransportArg::Inproc {
         // One process: the logger's thread shares the priority.
-        flight.timing.apply_priority()?;
+        flight.timing.apply_priority(None)?;
         let attach = |bus: &InProcBus| -> Result<()> {
             if let Some(w) = watch.take() {
                 watcher = Some(Watcher::spawn(bus.clone(), w, live.printer())?);

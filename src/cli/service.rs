@@ -112,8 +112,9 @@ pub struct TimingArgs {
     /// Real time: hold hover once the newest command is this many ticks old.
     #[arg(long, env = "FLATFLOW_MAX_COMMAND_AGE", default_value_t = 3)]
     pub max_command_age: u32,
-    /// Real time: run under SCHED_FIFO at this priority (1-99; needs root or CAP_SYS_NICE).
-    /// `run` gives it to every service process but the logger (not on the control path).
+    /// Real time: the control path's SCHED_FIFO priority (1-99; needs root or CAP_SYS_NICE).
+    /// Each service takes its rank from it: plant, estimator and controller P, reference and
+    /// shaper P - 1, the logger none (default policy); in one process (inproc) all threads P.
     #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
           value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
@@ -121,11 +122,17 @@ pub struct TimingArgs {
 
 impl TimingArgs {
     /// Puts this process under SCHED_FIFO if --rt-priority asks for it (before it starts any
-    /// thread, which inherit it).
-    pub fn apply_priority(&self) -> Result<()> {
-        if let Some(p) = self.rt_priority {
-            flatflow_service::set_realtime_priority(p)?;
-            tracing::info!("SCHED_FIFO priority {p}");
+    /// thread, which inherit it): at the rank of `service`, or at P for a whole pipeline.
+    pub fn apply_priority(&self, service: Option<ServiceKind>) -> Result<()> {
+        let Some(path) = self.rt_priority else {
+            return Ok(());
+        };
+        match service.map_or(Some(path), |k| flatflow_service::priority_for(k, path)) {
+            Some(p) => {
+                flatflow_service::set_realtime_priority(p)?;
+                tracing::info!("SCHED_FIFO priority {p} (the control path's: {path})");
+            }
+            None => tracing::info!("default policy: not on the control path nor ahead of it"),
         }
         Ok(())
     }
@@ -211,7 +218,7 @@ pub fn main(a: ServiceArgs) -> Result<()> {
     });
     let transport: Transport = a.bus.transport.into();
     let service = a.timing.options()?;
-    a.timing.apply_priority()?;
+    a.timing.apply_priority(Some(a.name))?;
     if transport == Transport::Zenoh {
         zenoh_on_one_thread(a.bus.tls.is_some(), service.realtime.is_none());
     }

@@ -193,6 +193,48 @@ pub fn producer(topic: &str) -> Option<&'static ServiceSpec> {
         .find(|s| s.produces.iter().any(|t| t.name == topic))
 }
 
+/// Whether a service is on the control path: the chain of topics that carries a tick's
+/// measurement to its command (measurement -> flat state -> command), derived from the
+/// graph: a path topic follows from `/plant/measurement` and leads to `/controller/command`;
+/// a service on the path consumes one and produces one (plant, estimator, controller). The
+/// others prepare the next tick (reference, shaper) or only listen (logger); real-time
+/// scheduling ranks the path above them.
+pub fn on_control_path(kind: ServiceKind) -> bool {
+    let forward = reach(MEASUREMENT.name, COMMAND.name, |s| (s.consumes, s.produces));
+    let back = reach(COMMAND.name, MEASUREMENT.name, |s| (s.produces, s.consumes));
+    let path = |t: &TopicInfo| forward.contains(&t.name) && back.contains(&t.name);
+    let s = kind.spec();
+    s.consumes.iter().any(path) && s.produces.iter().any(path)
+}
+
+/// The topics reachable from `from` through services (`edge` gives a service's inputs and
+/// outputs in the direction walked), not walking on from `to`.
+fn reach(
+    from: &'static str,
+    to: &'static str,
+    edge: impl Fn(&ServiceSpec) -> (&'static [TopicInfo], &'static [TopicInfo]),
+) -> Vec<&'static str> {
+    let mut seen = vec![from];
+    let mut next = 0;
+    while let Some(&t) = seen.get(next) {
+        next += 1;
+        if t == to {
+            continue;
+        }
+        for s in &SERVICES {
+            let (inputs, outputs) = edge(s);
+            if inputs.iter().any(|i| i.name == t) {
+                for o in outputs {
+                    if !seen.contains(&o.name) {
+                        seen.push(o.name);
+                    }
+                }
+            }
+        }
+    }
+    seen
+}
+
 /// The [`Hello::heard`](crate::Hello::heard) bit of a service name (0 for an unknown name).
 pub fn service_bit(name: &str) -> u8 {
     name.parse::<ServiceKind>().map_or(0, ServiceKind::bit)
@@ -286,6 +328,16 @@ mod tests {
             assert_eq!(k.name().parse::<ServiceKind>(), Ok(k));
         }
         assert!("stranger".parse::<ServiceKind>().is_err());
+    }
+
+    #[test]
+    fn the_control_path_is_plant_estimator_controller() {
+        let path: Vec<&str> = services()
+            .iter()
+            .filter(|s| on_control_path(s.kind))
+            .map(|s| s.name)
+            .collect();
+        assert_eq!(path, ["estimator", "controller", "plant"]);
     }
 
     #[test]

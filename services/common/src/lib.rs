@@ -10,7 +10,7 @@ mod priority;
 
 pub use endpoints::{Checked, Counted, Endpoints};
 pub use go::{Go, GO_POLL};
-pub use priority::{set_realtime_priority, PRIORITY_RANGE};
+pub use priority::{priority_for, set_realtime_priority, PRIORITY_RANGE};
 
 use flatflow_bus::BusError;
 use flatflow_core::config::RunConfig;
@@ -76,7 +76,7 @@ pub struct Realtime {
     /// The plant holds hover when its newest command is older than this many ticks.
     pub max_command_age_ticks: u32,
     /// SCHED_FIFO priority of the services on the control path (None: the default policy).
-    /// A launcher gives it to every service but the logger, which is not on that path.
+    /// A launcher gives the others what [`priority_for`] says.
     pub priority: Option<u8>,
 }
 

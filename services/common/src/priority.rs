@@ -4,6 +4,7 @@
 //! calling thread before any other is started: threads and child processes inherit it.
 
 use crate::ServiceError;
+use flatflow_msgs::{graph, ServiceKind};
 use thread_priority::{
     set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
     ThreadPriorityValue, ThreadSchedulePolicy,
@@ -32,6 +33,21 @@ pub fn set_realtime_priority(priority: u8) -> Result<(), ServiceError> {
     .map_err(|e| err(format!("{e:?}")))
 }
 
+/// The priority a launcher gives `kind` when a flight asks for `priority`: the control path
+/// ([`graph::on_control_path`]) gets it; the reference and the shaper, which prepare the next
+/// tick, one less, so the path's wake-ups preempt their work on a small machine (equal FIFO
+/// priorities never preempt each other); the logger, which only listens, none (the default
+/// policy: its bag writing must not hold a core against either).
+pub fn priority_for(kind: ServiceKind, priority: u8) -> Option<u8> {
+    if graph::on_control_path(kind) {
+        Some(priority)
+    } else if kind.spec().produces.is_empty() {
+        None
+    } else {
+        Some(priority.saturating_sub(1).max(*PRIORITY_RANGE.start()))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -44,6 +60,28 @@ mod tests {
             Ok((policy, params)) if policy == fifo => u8::try_from(params.sched_priority).ok(),
             _ => None,
         }
+    }
+
+    #[test]
+    fn the_path_ranks_above_the_next_ticks_work_and_the_logger_gets_none() {
+        let given: Vec<_> = ServiceKind::ALL
+            .into_iter()
+            .map(|k| (k.name(), priority_for(k, 50)))
+            .collect();
+        let want = [
+            ("logger", None),
+            ("estimator", Some(50)),
+            ("reference", Some(49)),
+            ("shaper", Some(49)),
+            ("controller", Some(50)),
+            ("plant", Some(50)),
+        ];
+        assert_eq!(given, want);
+        assert_eq!(
+            priority_for(ServiceKind::Shaper, 1),
+            Some(1),
+            "never below 1"
+        );
     }
 
     #[test]
