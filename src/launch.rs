@@ -192,7 +192,7 @@ fn child_args(
             "--max-command-age".into(),
             rt.max_command_age_ticks.to_string(),
         ]);
-        // Each service takes its own rank from it (`flatflow_service::priority_for`).
+        // Each service takes its own rank from P (`flatflow_service::priority_for`).
         if let Some(p) = rt.priority {
             a.extend(["--rt-priority".into(), p.to_string()]);
         }

@@ -245,6 +245,7 @@ fn rt_priority_ranks_the_control_path_first_then_the_next_ticks_work_and_not_the
         .expect("flatflow run starts");
     // Each service sets its own policy once started: look (at most 200 times) until all six
     // show theirs, or the flight is over; the last look is what is judged.
+    // The ranks of `flatflow_service::priority_for` for P = 7, written out.
     let wanted = |service: &str| match service {
         "logger" => (SCHED_OTHER, 0),
         "reference" | "shaper" => (SCHED_FIFO, 6),

@@ -197,8 +197,10 @@ pub fn producer(topic: &str) -> Option<&'static ServiceSpec> {
 /// measurement to its command (measurement -> flat state -> command), derived from the
 /// graph: a path topic follows from `/plant/measurement` and leads to `/controller/command`;
 /// a service on the path consumes one and produces one (plant, estimator, controller). The
-/// others prepare the next tick (reference, shaper) or only listen (logger); real-time
-/// scheduling ranks the path above them.
+/// others prepare the next tick (reference, shaper: off the path because the reference sends
+/// each window a tick ahead, on the previous clock; a reference that computed tick k's window
+/// on clock k would be on it in time, not in this graph) or only listen (logger). Real-time
+/// scheduling ranks the path above them (ARCHITECTURE.md, Scheduling).
 pub fn on_control_path(kind: ServiceKind) -> bool {
     let forward = reach(MEASUREMENT.name, COMMAND.name, |s| (s.consumes, s.produces));
     let back = reach(COMMAND.name, MEASUREMENT.name, |s| (s.produces, s.consumes));

@@ -75,8 +75,8 @@ pub struct Realtime {
     pub speed: f64,
     /// The plant holds hover when its newest command is older than this many ticks.
     pub max_command_age_ticks: u32,
-    /// SCHED_FIFO priority of the services on the control path (None: the default policy).
-    /// A launcher gives the others what [`priority_for`] says.
+    /// SCHED_FIFO priority of the services on the control path (None: the default policy);
+    /// every service takes its own from it with [`priority_for`].
     pub priority: Option<u8>,
 }
 

@@ -33,11 +33,10 @@ pub fn set_realtime_priority(priority: u8) -> Result<(), ServiceError> {
     .map_err(|e| err(format!("{e:?}")))
 }
 
-/// The priority a launcher gives `kind` when a flight asks for `priority`: the control path
-/// ([`graph::on_control_path`]) gets it; the reference and the shaper, which prepare the next
-/// tick, one less, so the path's wake-ups preempt their work on a small machine (equal FIFO
-/// priorities never preempt each other); the logger, which only listens, none (the default
-/// policy: its bag writing must not hold a core against either).
+/// The priority a service of `kind` takes when the flight's control path runs at `priority`:
+/// the path ([`graph::on_control_path`]) takes it, the other publishers one less (equal FIFO
+/// priorities never preempt each other), a service that only listens none (the default
+/// policy). Why: ARCHITECTURE.md, Scheduling.
 pub fn priority_for(kind: ServiceKind, priority: u8) -> Option<u8> {
     if graph::on_control_path(kind) {
         Some(priority)
