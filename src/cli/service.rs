@@ -6,6 +6,7 @@ use clap::{Args, ValueEnum};
 use flatflow::process::{run_service, ProcessOptions, ServiceKind, Transport};
 use flatflow_bus_zenoh::{run_on_one_thread, Mode, ZenohOptions, ZenohTls};
 use flatflow_core::config::RunConfig;
+use flatflow_msgs::graph::on_control_path;
 use flatflow_service::{Realtime, ServiceOptions};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -127,7 +128,11 @@ impl TimingArgs {
         let Some(path) = self.rt_priority else {
             return Ok(());
         };
-        match service.map_or(Some(path), |k| flatflow_service::priority_for(k, path)) {
+        let rank = service.map_or(Some(path), |k| flatflow_service::priority_for(k, path));
+        if path == 1 && rank.is_some() && service.is_some_and(|k| !on_control_path(k)) {
+            tracing::warn!("--rt-priority 1 leaves no rank below the control path: give 2 or more");
+        }
+        match rank {
             Some(p) => {
                 flatflow_service::set_realtime_priority(p)?;
                 tracing::info!("SCHED_FIFO priority {p} (the control path's: {path})");
