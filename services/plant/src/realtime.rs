@@ -161,8 +161,8 @@ impl<B: Bus> Plant<B> {
     }
 
     /// When tick 0 is flown: one control period (simulated) from now, the run's start (just
-    /// after the go, or after `--startup-grace-ms`). The reference sends the windows of ticks 0 and 1 at the go, so tick 0's
-    /// window is ahead of its measurement like every later one.
+    /// after the go, or after `--startup-grace-ms`). The reference sends the windows of ticks
+    /// 0 and 1 at the go, so tick 0's window is ahead of its measurement like every later one.
     fn tick0(&self, rt: Realtime) -> Instant {
         let lead =
             Duration::from_secs_f64((self.meas_ns * self.meas_per_tick) as f64 * 1e-9 / rt.speed);
