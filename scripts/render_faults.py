@@ -34,8 +34,8 @@ issued: the router stops up to a tick later), normal control within 30 ticks (3 
 flight, the plant's container exits 0; for the logger kill, the cut bag opens with
 `flatflow` (`Bag::open`, `flatflow analyze`) and with the reference Python MCAP library
 (`scripts/mcap_count.py`, record by record up to the cut, as `mcap recover` keeps), both read
-the same messages, and the loss is at most one flush interval (1000 messages) plus three
-ticks of messages.
+the same messages, and the loss is at most one flush interval (the bag writer flushes every
+2 s of log time: 20 ticks) plus three ticks of messages.
 
 Each cell: the value of every run, in order. For the logger kill, *messages lost estimate*
 is the pipeline's per-tick message rate (from the bag) times the ticks between the last

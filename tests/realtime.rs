@@ -197,15 +197,6 @@ fn a_command_is_applied_from_the_instant_it_arrives() {
     );
 }
 
-/// (parent pid, SCHED policy, real-time priority) of a process, from /proc/PID/stat
-/// (fields 4, 41 and 40; counted after the command name, which may hold spaces).
-fn sched_of(pid: u32) -> Option<(u32, u32, u32)> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
-    let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
-    let field = |n: usize| rest.get(n - 3)?.parse::<u32>().ok();
-    Some((field(4)?, field(41)?, field(40)?))
-}
-
 fn children_of(pid: u32) -> Vec<(u32, u32, u32)> {
     let Ok(dir) = std::fs::read_dir("/proc") else {
         return Vec::new();
@@ -217,8 +208,6 @@ fn children_of(pid: u32) -> Vec<(u32, u32, u32)> {
 
 #[test]
 fn rt_priority_ranks_the_control_path_first_then_the_next_ticks_work_and_not_the_logger() {
-    const SCHED_OTHER: u32 = 0;
-    const SCHED_FIFO: u32 = 1;
     let dir = tmp();
     let bag = bag_in(&dir, "fifo.mcap");
     let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))

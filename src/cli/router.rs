@@ -37,6 +37,10 @@ pub struct RouterArgs {
     /// router exits at once (compose.yaml passes FLATFLOW_TRANSPORT).
     #[arg(long, value_enum, env = "FLATFLOW_TRANSPORT", default_value_t = TransportArg::Zenoh)]
     pub transport: TransportArg,
+    /// SCHED_FIFO priority (1-99; needs root or CAP_SYS_NICE). Every hop of the control path
+    /// crosses the router, so give it the path's (`flatflow service --rt-priority`).
+    #[arg(long, env = "FLATFLOW_RT_PRIORITY", value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_priority: Option<u8>,
 }
 
 /// Routes until SIGTERM or Ctrl-C (or, with `--until-idle`, until the services have left).
@@ -45,6 +49,11 @@ pub fn main(a: RouterArgs) -> Result<()> {
         let transport = format!("{:?}", a.transport).to_lowercase();
         println!("router: the flight runs over {transport}; nothing to route");
         return Ok(());
+    }
+    if let Some(p) = a.rt_priority {
+        // Before zenoh starts its threads: they inherit the policy.
+        flatflow_service::set_realtime_priority(p)?;
+        eprintln!("router: SCHED_FIFO priority {p}");
     }
     let stop = super::interrupt_flag()?;
     let (tls, access_control) = match &a.tls {

@@ -203,3 +203,16 @@ pub fn wait_all_ok(children: Vec<std::process::Child>) {
         assert!(status.success(), "a service failed: {status}");
     }
 }
+
+/// `SCHED_OTHER` and `SCHED_FIFO` as /proc/PID/stat gives them (field 41).
+pub const SCHED_OTHER: u32 = 0;
+pub const SCHED_FIFO: u32 = 1;
+
+/// (parent pid, SCHED policy, real-time priority) of a process, from /proc/PID/stat
+/// (fields 4, 41 and 40; counted after the command name, which may hold spaces).
+pub fn sched_of(pid: u32) -> Option<(u32, u32, u32)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let field = |n: usize| rest.get(n - 3)?.parse::<u32>().ok();
+    Some((field(4)?, field(41)?, field(40)?))
+}

@@ -6,7 +6,7 @@
 //! it is set (`scripts/fault_drills` renders them into docs/faults.md).
 
 use super::project::{docker, engine, Project};
-use flatflow_bag::Bag;
+use flatflow_bag::{Bag, BagWriterOptions};
 use flatflow_msgs::{topics, RealtimeDiag};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -16,8 +16,6 @@ const PERIOD_S: f64 = 0.1;
 const MAX_AGE: f64 = 3.0;
 /// Normal control must be back this many ticks after the repair.
 const RECOVERY_BOUND_TICKS: f64 = 30.0;
-/// The logger flushes a chunk every this many messages (the bag writer's default).
-const FLUSH_EVERY_MESSAGES: usize = 1000;
 
 const VARS: [(&str, &str); 2] = [
     ("FLATFLOW_REALTIME", "true"),
@@ -369,9 +367,12 @@ fn drill_killed_logger_leaves_a_bag_readable_up_to_its_last_flush() {
             "public_reader_messages": public,
         }),
     );
+    // The logger flushes every 2 s of log time (the bag writer's default): at most that many
+    // ticks' messages are lost, and what was on its way (3 ticks).
+    let flush_ticks = BagWriterOptions::default().flush_every_ns as f64 * 1e-9 / PERIOD_S;
     assert!(
-        lost <= (FLUSH_EVERY_MESSAGES as f64) + 3.0 * per_tick,
-        "lost {lost} messages, more than a flush interval"
+        lost <= (flush_ticks + 3.0) * per_tick,
+        "lost {lost} messages, more than a flush interval ({flush_ticks} ticks)"
     );
     if let Some(n) = public {
         assert_eq!(

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 const COMPOSE_LIMIT: Duration = Duration::from_secs(180);
 
 /// The variables compose.yaml reads; a test sets them explicitly, never inherits them.
-pub const VARIABLES: [&str; 11] = [
+pub const VARIABLES: [&str; 14] = [
     "FLATFLOW_CONTROLLER",
     "FLATFLOW_SHAPER",
     "FLATFLOW_CONSTRAINED",
@@ -23,6 +23,9 @@ pub const VARIABLES: [&str; 11] = [
     "FLATFLOW_BAG",
     "FLATFLOW_SPEED",
     "FLATFLOW_MAX_COMMAND_AGE",
+    "FLATFLOW_RT_PRIORITY",
+    "FLATFLOW_CPU_RT_RUNTIME",
+    "FLATFLOW_DOCKER_RT_RUNTIME",
     "RUST_LOG",
 ];
 
@@ -31,6 +34,13 @@ pub fn clear_variables(c: &mut Command) {
         c.env_remove(v);
     }
 }
+
+/// The repository's compose files a project gets (compose.yaml and its overrides).
+const COMPOSE_FILES: [&str; 3] = [
+    "compose.yaml",
+    "compose.replay.yaml",
+    "compose.realtime.yaml",
+];
 
 /// A Docker engine, the compose command that drives it, and the image built once.
 pub struct Engine {
@@ -109,7 +119,7 @@ pub struct Project {
 impl Project {
     pub fn new((engine, serial): (&'static Engine, MutexGuard<'static, ()>), tag: &str) -> Self {
         let dir = tempfile::tempdir().unwrap();
-        for f in ["compose.yaml", "compose.replay.yaml"] {
+        for f in COMPOSE_FILES {
             let from = Path::new(env!("CARGO_MANIFEST_DIR")).join(f);
             std::fs::copy(&from, dir.path().join(f)).unwrap();
         }
@@ -135,6 +145,20 @@ impl Project {
             c.arg("-f").arg(self.dir.path().join(f));
         }
         c.args(args)
+            .current_dir(self.dir.path())
+            .stdin(Stdio::null());
+        clear_variables(&mut c);
+        c.envs(vars.iter().copied());
+        c
+    }
+
+    /// `scripts/compose_realtime -p NAME ARGS` in the project's directory, as a user runs it
+    /// (compose.yaml with compose.realtime.yaml), with exactly these variables.
+    pub fn compose_realtime(&self, vars: &[(&str, &str)], args: &[&str]) -> Command {
+        let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/compose_realtime");
+        let mut c = Command::new(script);
+        c.args(["-p", &self.name])
+            .args(args)
             .current_dir(self.dir.path())
             .stdin(Stdio::null());
         clear_variables(&mut c);
@@ -247,10 +271,9 @@ impl Project {
 
 impl Drop for Project {
     fn drop(&mut self) {
-        let files = ["compose.yaml", "compose.replay.yaml"];
         let out = self
             .compose_files(
-                &files,
+                &COMPOSE_FILES,
                 &[],
                 &[
                     "--profile",

@@ -115,7 +115,7 @@ fn a_truncated_bag_is_analyzed_up_to_its_cut_and_flagged() {
     let states = true_states(&cfg, |_| [0.0, 0.25, 0.0]);
     let small = BagWriterOptions {
         chunk_size_bytes: 4096,
-        flush_every_messages: 50,
+        flush_every_ns: 100_000_000,
         ..Default::default()
     };
     let full = write_bag(

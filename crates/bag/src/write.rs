@@ -12,17 +12,22 @@ use std::path::{Path, PathBuf};
 /// How a [`BagWriter`] chunks and flushes.
 ///
 /// A flush ends the current chunk and hands everything written so far to the OS, so a
-/// recorder killed right after it loses nothing. With the defaults, a pipeline run (about 370
-/// messages and 300 kB per simulated second) flushes every 3 simulated seconds or so.
+/// recorder killed right after it loses nothing; killed between flushes, it loses at most the
+/// last [`flush_every_ns`](Self::flush_every_ns) of log time (or one chunk, if
+/// [`chunk_size_bytes`](Self::chunk_size_bytes) came first). Flushing by log time, not by
+/// message count, keeps the number of chunks per second of flight independent of the message
+/// rate, and chunks cost memory until [`BagWriter::finish`]: the MCAP writer keeps an index of
+/// each (about 330 bytes, measured) for the summary (BENCHMARKS.md, Soak). With the defaults a 10 Hz
+/// pipeline run (about 370 messages and 300 kB per simulated second) and a 100 Hz one (1 000
+/// messages, 3 MB) both make one chunk per 2 simulated seconds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BagWriterOptions {
     /// Target uncompressed size of a chunk: a chunk ends once it is larger, so it holds at most
-    /// this plus one message. Default 1 MiB.
+    /// this plus one message. Default 8 MiB.
     pub chunk_size_bytes: u64,
-    /// Flush after this many messages. Default 1000.
-    pub flush_every_messages: u64,
-    /// Flush after this many payload bytes. Default 1 MiB.
-    pub flush_every_bytes: u64,
+    /// Flush once a message is logged this long (ns of log time) after the first message of
+    /// the chunk under way. Default 2 s.
+    pub flush_every_ns: u64,
     /// Compress chunks with zstd (in the calling thread). Default true.
     pub compress: bool,
 }
@@ -30,21 +35,19 @@ pub struct BagWriterOptions {
 impl Default for BagWriterOptions {
     fn default() -> Self {
         Self {
-            chunk_size_bytes: 1 << 20,
-            flush_every_messages: 1000,
-            flush_every_bytes: 1 << 20,
+            chunk_size_bytes: 8 << 20,
+            flush_every_ns: 2_000_000_000,
             compress: true,
         }
     }
 }
 
 impl BagWriterOptions {
-    /// Checks that every size and count is positive.
+    /// Checks that the size and the period are positive.
     pub fn validate(&self) -> Result<(), BagError> {
         let fields = [
             ("chunk_size_bytes", self.chunk_size_bytes),
-            ("flush_every_messages", self.flush_every_messages),
-            ("flush_every_bytes", self.flush_every_bytes),
+            ("flush_every_ns", self.flush_every_ns),
         ];
         match fields.into_iter().find(|&(_, value)| value == 0) {
             Some((name, value)) => Err(BagError::BadOption { name, value }),
@@ -88,8 +91,8 @@ pub struct BagWriter {
     channels: Vec<Channel>,
     by_topic: HashMap<String, usize>,
     options: BagWriterOptions,
-    unflushed_messages: u64,
-    unflushed_bytes: u64,
+    /// Log time of the first message written since the last flush.
+    unflushed_since_ns: Option<u64>,
     scratch: Vec<u8>,
 }
 
@@ -121,8 +124,7 @@ impl BagWriter {
             channels: Vec::new(),
             by_topic: HashMap::new(),
             options,
-            unflushed_messages: 0,
-            unflushed_bytes: 0,
+            unflushed_since_ns: None,
             scratch: Vec::with_capacity(1 << 14),
         };
         let record = Metadata {
@@ -155,7 +157,8 @@ impl BagWriter {
     }
 
     /// Writes one encoded message; `publish_time` is `log_time_ns` and the MCAP sequence
-    /// counts the topic's messages from 0 (wrapping at 2^32). Flushes when the options say so.
+    /// counts the topic's messages from 0 (wrapping at 2^32). Flushes when the options say so
+    /// (a message logged earlier than the chunk's first never does).
     pub fn write(
         &mut self,
         topic: &str,
@@ -180,11 +183,8 @@ impl BagWriter {
             })?;
         channel.next_sequence = channel.next_sequence.wrapping_add(1);
         channel.count += 1;
-        self.unflushed_messages += 1;
-        self.unflushed_bytes += bytes.len() as u64;
-        if self.unflushed_messages >= self.options.flush_every_messages
-            || self.unflushed_bytes >= self.options.flush_every_bytes
-        {
+        let since = *self.unflushed_since_ns.get_or_insert(log_time_ns);
+        if log_time_ns.saturating_sub(since) >= self.options.flush_every_ns {
             self.flush()?;
         }
         Ok(())
@@ -237,8 +237,7 @@ impl BagWriter {
             path: self.path.clone(),
             source,
         })?;
-        self.unflushed_messages = 0;
-        self.unflushed_bytes = 0;
+        self.unflushed_since_ns = None;
         Ok(())
     }
 

@@ -142,26 +142,19 @@ fn bags_follow_the_ros2_mcap_conventions() {
 #[test]
 fn the_writer_flushes_on_its_own() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let by_count = write_all(
+    let by_time = write_all(
         &dir.path().join("a.mcap"),
         BagWriterOptions {
-            flush_every_messages: 10,
+            flush_every_ns: 100_000_000,
             ..Default::default()
         },
-        &run(2),
+        &run(3),
     );
-    assert_eq!(by_count.chunks, 5, "46 messages, a chunk per 10");
-    let by_bytes = write_all(
-        &dir.path().join("b.mcap"),
-        BagWriterOptions {
-            flush_every_bytes: 14_000,
-            ..Default::default()
-        },
-        &run(2),
-    );
+    // A tick's clock at t, its measurements at t + 0..90 ms, the next tick's clock at
+    // t + 100 ms: that one ends the chunk, the last chunk ends at finish.
     assert_eq!(
-        by_bytes.chunks, 3,
-        "each reference window ends a chunk, finish ends the last"
+        by_time.chunks, 3,
+        "three ticks of 100 ms, a chunk per 100 ms"
     );
     let by_size = write_all(
         &dir.path().join("c.mcap"),
@@ -172,6 +165,37 @@ fn the_writer_flushes_on_its_own() {
         &run(2),
     );
     assert!(by_size.chunks >= 2, "{} chunks", by_size.chunks);
+}
+
+/// The writer keeps an index per chunk until the end (the MCAP summary), so chunks must come
+/// with the log time, not with the message rate: 20 s at 2 000 messages a second make as
+/// many chunks with the defaults as 20 s at 20 a second.
+#[test]
+fn chunks_follow_the_log_time_not_the_message_rate() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let chunks_at = |per_second: u64| {
+        let path = dir.path().join(format!("rate{per_second}.mcap"));
+        let mut writer =
+            BagWriter::create_with(&path, &BTreeMap::new(), BagWriterOptions::default())
+                .expect("create");
+        let bytes = flatflow_msgs::encode(&Clock::default());
+        for k in 0..20 * per_second {
+            let stamp = k * 1_000_000_000 / per_second;
+            writer
+                .write(
+                    "/plant/clock",
+                    Clock::TYPE_NAME,
+                    Clock::SCHEMA,
+                    stamp,
+                    &bytes,
+                )
+                .expect("write");
+        }
+        writer.finish().expect("finish").chunks
+    };
+    let slow = chunks_at(20);
+    assert_eq!(slow, 10, "20 s in chunks of 2 s");
+    assert_eq!(chunks_at(2_000), slow, "a hundred times the messages");
 }
 
 #[test]
@@ -209,12 +233,12 @@ fn a_topic_keeps_its_type() {
 fn zero_options_are_rejected() {
     let dir = tempfile::tempdir().expect("tempdir");
     let options = BagWriterOptions {
-        flush_every_bytes: 0,
+        flush_every_ns: 0,
         ..Default::default()
     };
     match BagWriter::create_with(&dir.path().join("o.mcap"), &BTreeMap::new(), options) {
         Err(BagError::BadOption {
-            name: "flush_every_bytes",
+            name: "flush_every_ns",
             value: 0,
         }) => {}
         other => panic!("expected BadOption, got {:?}", other.map(|_| ())),

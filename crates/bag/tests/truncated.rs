@@ -105,7 +105,7 @@ fn a_killed_writer_leaves_its_flushed_chunks() {
     let (flushed, in_flight) = samples.split_at(40);
     let options = BagWriterOptions {
         compress: false,
-        flush_every_messages: 1000,
+        flush_every_ns: u64::MAX,
         ..Default::default()
     };
     let mut writer = BagWriter::create_with(&path, &metadata(), options).expect("create");
@@ -148,7 +148,7 @@ fn sigkill_child(path: &Path) {
     let samples = run(8);
     let options = BagWriterOptions {
         compress: false,
-        flush_every_messages: 1000,
+        flush_every_ns: u64::MAX,
         ..Default::default()
     };
     let mut writer = BagWriter::create_with(path, &metadata(), options).expect("create");

@@ -85,10 +85,10 @@ fn tick(tick: u64) -> Vec<Sample> {
     out
 }
 
-/// Options that make many small chunks.
+/// Options that make many small chunks (two per tick of [`run`]).
 pub fn small_chunks() -> BagWriterOptions {
     BagWriterOptions {
-        flush_every_messages: 25,
+        flush_every_ns: 50_000_000,
         ..Default::default()
     }
 }

@@ -1,0 +1,125 @@
+//! compose.realtime.yaml as a user runs it (`scripts/compose_realtime up`): each container
+//! under the scheduling policy of its rank, read from the host's /proc while the flight runs,
+//! and the flight complete with no failsafe tick.
+
+use super::common::{sched_of, SCHED_FIFO, SCHED_OTHER};
+use super::project::{engine, Project};
+use flatflow_bag::Bag;
+use flatflow_msgs::{topics, RealtimeDiag};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// Docker's parent cgroup under RT group scheduling (cgroup v1, cgroupfs driver).
+const DOCKER_RT_RUNTIME: &str = "/sys/fs/cgroup/cpu/docker/cpu.rt_runtime_us";
+
+/// Puts Docker's real-time budget back as it was (scripts/compose_realtime raises it) once
+/// the project's containers are gone: declare it before the project.
+struct SavedBudget(Option<String>);
+
+impl SavedBudget {
+    fn now() -> Self {
+        Self(std::fs::read_to_string(DOCKER_RT_RUNTIME).ok())
+    }
+}
+
+impl Drop for SavedBudget {
+    fn drop(&mut self) {
+        if !Path::new(DOCKER_RT_RUNTIME).exists() {
+            return;
+        }
+        let was = self.0.as_deref().unwrap_or("0").trim().to_string();
+        if let Err(e) = std::fs::write(DOCKER_RT_RUNTIME, &was) {
+            eprintln!("warning: Docker's real-time budget not restored to {was}: {e}");
+        }
+    }
+}
+
+/// (policy, priority) of each running container's main process (the flatflow binary: the
+/// image has no init), by compose service.
+fn policies(p: &Project) -> BTreeMap<String, (u32, u32)> {
+    let label = format!("label=com.docker.compose.project={}", p.name);
+    let ps = Command::new("docker")
+        .args(["ps", "-q", "--filter", &label])
+        .output();
+    let ids: Vec<String> = ps.map_or(Vec::new(), |o| {
+        String::from_utf8_lossy(&o.stdout)
+            .split_whitespace()
+            .map(String::from)
+            .collect()
+    });
+    if ids.is_empty() {
+        return BTreeMap::new();
+    }
+    let format = r#"{{index .Config.Labels "com.docker.compose.service"}} {{.State.Pid}}"#;
+    let out = Command::new("docker")
+        .args(["inspect", "-f", format])
+        .args(&ids)
+        .output();
+    let text = out.map_or(String::new(), |o| {
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    });
+    text.lines()
+        .filter_map(|line| {
+            let (service, pid) = line.split_once(' ')?;
+            let (_, policy, prio) = sched_of(pid.trim().parse().ok().filter(|&p| p > 0)?)?;
+            Some((service.to_string(), (policy, prio)))
+        })
+        .collect()
+}
+
+#[test]
+fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
+    let _budget = SavedBudget::now();
+    let Some(engine) = engine() else { return };
+    let p = Project::new(engine, "rt");
+    // The ranks of `flatflow_service::priority_for` for P = 7, written out; the router
+    // forwards every hop of the path and takes P.
+    let wanted = BTreeMap::from([
+        ("controller".to_string(), (SCHED_FIFO, 7)),
+        ("estimator".to_string(), (SCHED_FIFO, 7)),
+        ("logger".to_string(), (SCHED_OTHER, 0)),
+        ("plant".to_string(), (SCHED_FIFO, 7)),
+        ("reference".to_string(), (SCHED_FIFO, 6)),
+        ("router".to_string(), (SCHED_FIFO, 7)),
+        ("shaper".to_string(), (SCHED_FIFO, 6)),
+    ]);
+    let log = std::fs::File::create(p.dir.path().join("up.log")).unwrap();
+    let mut up = p
+        .compose_realtime(&[("FLATFLOW_RT_PRIORITY", "7")], &["up"])
+        .stdout(log.try_clone().unwrap())
+        .stderr(log)
+        .spawn()
+        .expect("scripts/compose_realtime runs");
+    // Each container's policy as last seen while it ran; looked at until all seven are
+    // as wanted or `up` is over (at most three minutes).
+    let mut seen = BTreeMap::new();
+    let deadline = Instant::now() + Duration::from_secs(180);
+    let status = loop {
+        seen.extend(
+            policies(&p)
+                .into_iter()
+                .filter(|(s, _)| wanted.contains_key(s)),
+        );
+        if let Some(status) = up.try_wait().unwrap() {
+            break Some(status);
+        }
+        if Instant::now() > deadline {
+            let _ = up.kill();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let text = std::fs::read_to_string(p.dir.path().join("up.log")).unwrap_or_default();
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "the real-time compose flight failed:\n{text}"
+    );
+    assert_eq!(seen, wanted, "each container's (policy, priority)");
+    let bag = Bag::open(&p.bag("compose")).expect("the bag opens");
+    let diags: Vec<RealtimeDiag> = bag.decode(&topics::REALTIME).unwrap();
+    assert!(diags.len() > 100, "{} real-time records", diags.len());
+    let failsafe = diags.iter().filter(|d| d.failsafe != 0).count();
+    assert_eq!(failsafe, 0, "failsafe ticks in a real-time compose flight");
+}
