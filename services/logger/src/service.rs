@@ -156,7 +156,8 @@ impl<B: Bus> LoggerService<B> {
         }
     }
 
-    /// Periodic chunk flush, so that a SIGKILL loses at most what came since.
+    /// Ends the chunk under way and hands it to the OS, so that a SIGKILL loses at most what
+    /// comes after (the bag writer also does so on its own, every 2 s of log time).
     pub fn flush(&mut self) -> Result<(), LoggerError> {
         Ok(self.recorder.flush()?)
     }
