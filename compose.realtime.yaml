@@ -4,7 +4,7 @@
 # `docker compose -f compose.yaml -f compose.realtime.yaml up`); README "Real time in
 # containers", ARCHITECTURE.md "Scheduling".
 #
-# Every service container gets FLATFLOW_RT_PRIORITY (default 50) and ranks itself from it as
+# Every service container of the flight (not the live viewer) gets FLATFLOW_RT_PRIORITY (default 50) and ranks itself from it as
 # `flatflow service --rt-priority` does (plant, estimator, controller P; reference, shaper
 # P - 1; the logger the default policy); the router, which forwards every hop of the path
 # over zenoh, takes P. What a container needs for that:
@@ -29,7 +29,7 @@ services:
   shaper: *realtime
   controller: *realtime
   plant: *realtime
-  # The logger listens only: the default policy (it says so in its log), no budget needed.
+  # The logger listens only: the default policy (logged at info), no budget needed.
   logger:
     environment:
       FLATFLOW_REALTIME: "true"

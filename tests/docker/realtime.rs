@@ -71,8 +71,9 @@ fn policies(p: &Project) -> BTreeMap<String, (u32, u32)> {
 
 #[test]
 fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
-    let _budget = SavedBudget::now();
     let Some(engine) = engine() else { return };
+    // Restored after the project's `down` (dropped first), read under the test lock.
+    let _budget = SavedBudget::now();
     let p = Project::new(engine, "rt");
     // The ranks of `flatflow_service::priority_for` for P = 7, written out; the router
     // forwards every hop of the path and takes P.

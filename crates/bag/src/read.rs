@@ -135,8 +135,8 @@ const AT_TOP: [u8; 6] = [
 ];
 const IN_CHUNK: [u8; 3] = [op::SCHEMA, op::CHANNEL, op::MESSAGE];
 
-/// The largest decompressed chunk a bag may hold (ours are 1 MiB; other writers' are of
-/// the same order).
+/// The largest decompressed chunk a bag may hold (ours are at most 8 MiB; other writers'
+/// are of the same order).
 const MAX_CHUNK_BYTES: u64 = 256 << 20;
 
 /// Collects a bag from the records of an MCAP file.

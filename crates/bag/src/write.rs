@@ -25,8 +25,8 @@ pub struct BagWriterOptions {
     /// Target uncompressed size of a chunk: a chunk ends once it is larger, so it holds at most
     /// this plus one message. Default 8 MiB.
     pub chunk_size_bytes: u64,
-    /// Flush once a message is logged this long (ns of log time) after the first message of
-    /// the chunk under way. Default 2 s.
+    /// Flush once a message is logged this long (ns of log time) after the first message
+    /// written since the last flush (a chunk ended by its size does not reset it). Default 2 s.
     pub flush_every_ns: u64,
     /// Compress chunks with zstd (in the calling thread). Default true.
     pub compress: bool,
