@@ -17,9 +17,9 @@ use std::path::{Path, PathBuf};
 /// [`chunk_size_bytes`](Self::chunk_size_bytes) came first). Flushing by log time, not by
 /// message count, keeps the number of chunks per second of flight independent of the message
 /// rate, and chunks cost memory until [`BagWriter::finish`]: the MCAP writer keeps an index of
-/// each (about 330 bytes, measured) for the summary (BENCHMARKS.md, Soak). With the defaults a 10 Hz
-/// pipeline run (about 370 messages and 300 kB per simulated second) and a 100 Hz one (1 000
-/// messages, 3 MB) both make one chunk per 2 simulated seconds.
+/// each (about 330 bytes, measured) for the summary (BENCHMARKS.md, Soak). With the defaults a
+/// 10 Hz pipeline run (about 370 messages and 300 kB per simulated second) and a 100 Hz one
+/// (1 000 messages, 3 MB) both make one chunk per 2 simulated seconds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BagWriterOptions {
     /// Target uncompressed size of a chunk: a chunk ends once it is larger, so it holds at most
@@ -158,7 +158,7 @@ impl BagWriter {
 
     /// Writes one encoded message; `publish_time` is `log_time_ns` and the MCAP sequence
     /// counts the topic's messages from 0 (wrapping at 2^32). Flushes when the options say so
-    /// (a message logged earlier than the chunk's first never does).
+    /// (a message logged earlier than the first since the last flush never does).
     pub fn write(
         &mut self,
         topic: &str,
