@@ -92,14 +92,19 @@ pub fn engine() -> Option<(&'static Engine, MutexGuard<'static, ()>)> {
     let guard = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     match ENGINE.get_or_init(find_engine) {
         Ok(e) => Some((e, guard)),
-        Err(why) if std::env::var("CI").as_deref() == Ok("true") => {
-            panic!("CI=true and the container tests cannot run: {why}")
-        }
         Err(why) => {
-            eprintln!("\n*** SKIPPED: container test not run: {why} ***\n");
+            skip(why);
             None
         }
     }
+}
+
+/// Says why a container test does not run; under CI=true fails it instead (CI runs them all).
+pub fn skip(why: &str) {
+    if std::env::var("CI").as_deref() == Ok("true") {
+        panic!("CI=true and the container tests cannot run: {why}")
+    }
+    eprintln!("\n*** SKIPPED: container test not run: {why} ***\n");
 }
 
 /// What `up` printed and whether it succeeded.
@@ -243,6 +248,36 @@ impl Project {
             "one {service} container: {id:?}"
         );
         id
+    }
+
+    /// (compose service, host pid of its main process) of each running container; empty
+    /// when there is none or docker fails (it is polled while the project starts).
+    pub fn running(&self) -> Vec<(String, u32)> {
+        let label = format!("label=com.docker.compose.project={}", self.name);
+        let ps = Command::new("docker")
+            .args(["ps", "-q", "--filter", &label])
+            .output();
+        let ids = ps.map_or(String::new(), |o| {
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        });
+        if ids.trim().is_empty() {
+            return Vec::new();
+        }
+        let format = r#"{{index .Config.Labels "com.docker.compose.service"}} {{.State.Pid}}"#;
+        let out = Command::new("docker")
+            .args(["inspect", "-f", format])
+            .args(ids.split_whitespace())
+            .output();
+        let text = out.map_or(String::new(), |o| {
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        });
+        text.lines()
+            .filter_map(|line| {
+                let (service, pid) = line.split_once(' ')?;
+                let pid = pid.trim().parse().ok().filter(|&p| p > 0)?;
+                Some((service.to_string(), pid))
+            })
+            .collect()
     }
 
     pub fn inspect(&self, service: &str, format: &str) -> String {

@@ -3,12 +3,11 @@
 //! and the flight complete with no failsafe tick.
 
 use super::common::{sched_of, SCHED_FIFO, SCHED_OTHER};
-use super::project::{engine, Project};
+use super::project::{engine, skip, Project};
 use flatflow_bag::Bag;
 use flatflow_msgs::{topics, RealtimeDiag};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Docker's parent cgroup under RT group scheduling (cgroup v1, cgroupfs driver).
@@ -36,35 +35,34 @@ impl Drop for SavedBudget {
     }
 }
 
+/// Why scripts/compose_realtime would stop on this host, if it would: under RT group
+/// scheduling it raises Docker's real-time budget, which only root may do.
+fn budget_unavailable() -> Option<String> {
+    if !Path::new("/sys/fs/cgroup/cpu/cpu.rt_runtime_us").exists() || effective_uid() == Some(0) {
+        return None;
+    }
+    let have = std::fs::read_to_string(DOCKER_RT_RUNTIME).ok();
+    let have: u64 = have.and_then(|s| s.trim().parse().ok()).unwrap_or(0);
+    // Six containers of 100 000 µs/s each, scripts/compose_realtime's default.
+    (have < 600_000)
+        .then(|| format!("not root, and Docker's real-time budget, {have} µs/s, is under 600000"))
+}
+
+/// This process's effective user id, from /proc/self/status.
+fn effective_uid() -> Option<u32> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("Uid:"))?;
+    line.split_whitespace().nth(2)?.parse().ok()
+}
+
 /// (policy, priority) of each running container's main process (the flatflow binary: the
 /// image has no init), by compose service.
 fn policies(p: &Project) -> BTreeMap<String, (u32, u32)> {
-    let label = format!("label=com.docker.compose.project={}", p.name);
-    let ps = Command::new("docker")
-        .args(["ps", "-q", "--filter", &label])
-        .output();
-    let ids: Vec<String> = ps.map_or(Vec::new(), |o| {
-        String::from_utf8_lossy(&o.stdout)
-            .split_whitespace()
-            .map(String::from)
-            .collect()
-    });
-    if ids.is_empty() {
-        return BTreeMap::new();
-    }
-    let format = r#"{{index .Config.Labels "com.docker.compose.service"}} {{.State.Pid}}"#;
-    let out = Command::new("docker")
-        .args(["inspect", "-f", format])
-        .args(&ids)
-        .output();
-    let text = out.map_or(String::new(), |o| {
-        String::from_utf8_lossy(&o.stdout).into_owned()
-    });
-    text.lines()
-        .filter_map(|line| {
-            let (service, pid) = line.split_once(' ')?;
-            let (_, policy, prio) = sched_of(pid.trim().parse().ok().filter(|&p| p > 0)?)?;
-            Some((service.to_string(), (policy, prio)))
+    p.running()
+        .into_iter()
+        .filter_map(|(service, pid)| {
+            let (_, policy, prio) = sched_of(pid)?;
+            Some((service, (policy, prio)))
         })
         .collect()
 }
@@ -72,6 +70,9 @@ fn policies(p: &Project) -> BTreeMap<String, (u32, u32)> {
 #[test]
 fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
     let Some(engine) = engine() else { return };
+    if let Some(why) = budget_unavailable() {
+        return skip(&why);
+    }
     // Restored after the project's `down` (dropped first), read under the test lock.
     let _budget = SavedBudget::now();
     let p = Project::new(engine, "rt");
