@@ -291,3 +291,91 @@ fn service_of(pid: u32) -> String {
         .map(|w| String::from_utf8_lossy(w[1]).into_owned())
         .unwrap_or_default()
 }
+
+/// `SCHED_IDLE` as /proc/PID/stat gives it (field 41).
+const SCHED_IDLE: u32 = 5;
+
+/// The CPUs a process may run on (`Cpus_allowed_list` of /proc/PID/status, e.g. "0-1,3").
+fn cpus_allowed(pid: &str) -> Vec<u32> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    let Some(list) = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+    else {
+        return Vec::new();
+    };
+    let range = |r: &str| -> Vec<u32> {
+        let (a, b) = r.split_once('-').unwrap_or((r, r));
+        match (a.trim().parse::<u32>(), b.trim().parse::<u32>()) {
+            (Ok(a), Ok(b)) => (a..=b).collect(),
+            _ => Vec::new(),
+        }
+    };
+    list.split(',').flat_map(range).collect()
+}
+
+/// True once the process is gone (or a zombie: it no longer runs).
+fn ended(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => stat
+            .rsplit_once(')')
+            .is_some_and(|(_, r)| r.trim_start().starts_with('Z')),
+        Err(_) => true,
+    }
+}
+
+/// scripts/keep_awake: while its command runs, one busy loop under SCHED_IDLE pinned to each
+/// CPU this process may use; none left once the command ends, whose exit status it returns.
+#[test]
+fn keep_awake_spins_one_idle_loop_per_cpu_while_its_command_runs() {
+    let dir = tmp();
+    let stop = dir.path().join("stop");
+    let wait = format!(
+        "while [ ! -e '{}' ]; do sleep 0.05; done; exit 3",
+        stop.display()
+    );
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/keep_awake");
+    let mut run = std::process::Command::new(script)
+        .args(["sh", "-c", &wait])
+        .spawn()
+        .expect("scripts/keep_awake starts");
+    let want = cpus_allowed("self");
+    let spinners = |pid: u32| -> Vec<(u32, Vec<u32>)> {
+        let idle = children_of(pid).into_iter().filter(|c| c.1 == SCHED_IDLE);
+        idle.map(|c| (c.0, cpus_allowed(&c.0.to_string())))
+            .collect()
+    };
+    // Looked at (at most 200 times) until one per CPU runs; the last look is judged.
+    let mut seen = Vec::new();
+    for _ in 0..200 {
+        seen = spinners(run.id());
+        if seen.len() >= want.len() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::fs::write(&stop, b"").unwrap();
+    let status = run.wait().expect("scripts/keep_awake ends");
+    assert_eq!(
+        status.code(),
+        Some(3),
+        "the command's exit status passed on"
+    );
+    let mut pinned: Vec<u32> = seen.iter().flat_map(|s| s.1.clone()).collect();
+    pinned.sort_unstable();
+    assert_eq!(
+        pinned, want,
+        "one SCHED_IDLE loop pinned to each allowed CPU: {seen:?}"
+    );
+    for _ in 0..200 {
+        if seen.iter().all(|s| ended(s.0)) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let left: Vec<u32> = seen.iter().map(|s| s.0).filter(|&p| !ended(p)).collect();
+    assert!(
+        left.is_empty(),
+        "busy loops still running after the command: {left:?}"
+    );
+}
