@@ -379,3 +379,34 @@ fn keep_awake_spins_one_idle_loop_per_cpu_while_its_command_runs() {
         "busy loops still running after the command: {left:?}"
     );
 }
+
+/// scripts/wake_probe: a probe as the machine is and one under keep_awake, each with its
+/// wake-ups counted, then a verdict on keep_awake.
+#[test]
+fn wake_probe_measures_both_ways_and_gives_a_verdict() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/wake_probe");
+    let out = std::process::Command::new(script)
+        .arg("1")
+        .output()
+        .expect("scripts/wake_probe runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), 3, "{stdout}");
+    for (line, label) in lines.iter().zip(["as is", "keep_awake"]) {
+        assert!(line.starts_with(label), "{stdout}");
+        let wakes: u32 = line
+            .split_whitespace()
+            .nth(label.split(' ').count() + 1)
+            .unwrap()
+            .parse()
+            .unwrap();
+        // 1 ms sleeps for 1 s: a few hundred at least, however late each is.
+        assert!(wakes > 100, "{line}");
+    }
+    assert!(lines[2].starts_with("verdict: "), "{stdout}");
+}

@@ -43,9 +43,22 @@ fn budget_unavailable() -> Option<String> {
     }
     let have = std::fs::read_to_string(DOCKER_RT_RUNTIME).ok();
     let have: u64 = have.and_then(|s| s.trim().parse().ok()).unwrap_or(0);
-    // Six containers of 100 000 µs/s each, scripts/compose_realtime's default.
-    (have < 600_000)
-        .then(|| format!("not root, and Docker's real-time budget, {have} µs/s, is under 600000"))
+    let need = budgeted_containers() * PER_CONTAINER_RT_RUNTIME;
+    (have < need)
+        .then(|| format!("not root, and Docker's real-time budget, {have} µs/s, is under {need}"))
+}
+
+/// The real-time budget this test asks scripts/compose_realtime for per container, µs/s.
+const PER_CONTAINER_RT_RUNTIME: u64 = 100_000;
+
+/// Containers compose.realtime.yaml gives a budget (the `*realtime` anchor), counted as
+/// scripts/compose_realtime counts them.
+fn budgeted_containers() -> u64 {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("compose.realtime.yaml");
+    let yaml = std::fs::read_to_string(&path).expect("compose.realtime.yaml is readable");
+    let anchored =
+        |l: &&str| l.starts_with("  ") && !l.starts_with("   ") && l.ends_with(": *realtime");
+    yaml.lines().filter(anchored).count() as u64
 }
 
 /// This process's effective user id, from /proc/self/status.
@@ -89,7 +102,16 @@ fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
     ]);
     let log = std::fs::File::create(p.dir.path().join("up.log")).unwrap();
     let mut up = p
-        .compose_realtime(&[("FLATFLOW_RT_PRIORITY", "7")], &["up"])
+        .compose_realtime(
+            &[
+                ("FLATFLOW_RT_PRIORITY", "7"),
+                (
+                    "FLATFLOW_CPU_RT_RUNTIME",
+                    &PER_CONTAINER_RT_RUNTIME.to_string(),
+                ),
+            ],
+            &["up"],
+        )
         .stdout(log.try_clone().unwrap())
         .stderr(log)
         .spawn()
