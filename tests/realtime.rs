@@ -408,5 +408,11 @@ fn wake_probe_measures_both_ways_and_gives_a_verdict() {
         // 1 ms sleeps for 1 s: a few hundred at least, however late each is.
         assert!(wakes > 100, "{line}");
     }
-    assert!(lines[2].starts_with("verdict: "), "{stdout}");
+    let verdicts = ["keep_awake stalls", "keep_awake shortens", "no clear gain"];
+    assert!(
+        verdicts
+            .iter()
+            .any(|v| lines[2].starts_with(&format!("verdict: {v}"))),
+        "{stdout}"
+    );
 }

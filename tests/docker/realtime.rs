@@ -52,12 +52,20 @@ fn budget_unavailable() -> Option<String> {
 const PER_CONTAINER_RT_RUNTIME: u64 = 100_000;
 
 /// Containers compose.realtime.yaml gives a budget (the `*realtime` anchor), counted as
-/// scripts/compose_realtime counts them.
+/// scripts/compose_realtime's grep counts them: `  NAME: *realtime`, NAME in [a-z_-].
 fn budgeted_containers() -> u64 {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("compose.realtime.yaml");
     let yaml = std::fs::read_to_string(&path).expect("compose.realtime.yaml is readable");
-    let anchored =
-        |l: &&str| l.starts_with("  ") && !l.starts_with("   ") && l.ends_with(": *realtime");
+    let name = |n: &str| {
+        !n.is_empty()
+            && n.bytes()
+                .all(|b| b.is_ascii_lowercase() || b == b'_' || b == b'-')
+    };
+    let anchored = |l: &&str| {
+        l.strip_prefix("  ")
+            .and_then(|r| r.strip_suffix(": *realtime"))
+            .is_some_and(name)
+    };
     yaml.lines().filter(anchored).count() as u64
 }
 
