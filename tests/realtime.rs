@@ -292,9 +292,6 @@ fn service_of(pid: u32) -> String {
         .unwrap_or_default()
 }
 
-/// `SCHED_IDLE` as /proc/PID/stat gives it (field 41).
-const SCHED_IDLE: u32 = 5;
-
 /// The CPUs a process may run on (`Cpus_allowed_list` of /proc/PID/status, e.g. "0-1,3").
 fn cpus_allowed(pid: &str) -> Vec<u32> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();

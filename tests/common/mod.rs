@@ -204,9 +204,10 @@ pub fn wait_all_ok(children: Vec<std::process::Child>) {
     }
 }
 
-/// `SCHED_OTHER` and `SCHED_FIFO` as /proc/PID/stat gives them (field 41).
+/// `SCHED_OTHER`, `SCHED_FIFO` and `SCHED_IDLE` as /proc/PID/stat gives them (field 41).
 pub const SCHED_OTHER: u32 = 0;
 pub const SCHED_FIFO: u32 = 1;
+pub const SCHED_IDLE: u32 = 5;
 
 /// (parent pid, SCHED policy, real-time priority) of a process, from /proc/PID/stat
 /// (fields 4, 41 and 40; counted after the command name, which may hold spaces).
