@@ -11,7 +11,7 @@ use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions};
 use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
 use flatflow_core::config::RunConfig;
 use flatflow_msgs::{topics, Hello};
-use flatflow_service::{Go, ServiceOptions};
+use flatflow_service::{Go, ServiceOptions, HANDSHAKE_LIMIT};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -98,7 +98,7 @@ fn serve<B: Bus>(
     if kind == ServiceKind::Logger {
         return logger(bus, cfg, o, stop);
     }
-    let go = Go::default();
+    let go = Go::awaited();
     let job = services::build(bus, kind, cfg, o.service, &go)?;
     if kind == ServiceKind::Plant {
         return plant(bus, job, o);
@@ -114,7 +114,7 @@ fn plant<B: Bus>(bus: &B, job: Job, o: &ProcessOptions) -> Result<()> {
     let mut hellos = bus.subscriber(topics::HELLO)?;
     let mut greet = bus.publisher(topics::HELLO)?;
     ready(ServiceKind::Plant);
-    let limit = o.service.timeout.max(Duration::from_secs(30));
+    let limit = o.service.timeout.max(HANDSHAKE_LIMIT);
     let heard = wait_for_peers(&mut hellos, &mut greet, &o.expect, limit)?;
     // Nobody reads hellos during the run: a late greeter (a restarted service) must not fill
     // this queue and, on a blocking transport, stall the plant.

@@ -34,7 +34,8 @@ pub type Job = Box<dyn FnOnce() -> Result<Ran, ServiceError> + Send>;
 /// Builds the publishing service `kind` on `bus` as `cfg` describes it (the logger records
 /// a bag: [`logger`]); what it receives is checked against `opts.run`, by default the facts
 /// of `cfg`'s run ([`facts`]). `go` is the plant's go as this process hears it (the
-/// reference sends its first windows then).
+/// reference sends its first windows then; until it comes, every service allows its first
+/// input the plant's handshake too).
 pub fn build<B: Bus>(
     bus: &B,
     kind: ServiceKind,
@@ -53,7 +54,7 @@ pub fn build<B: Bus>(
             Box::new(move || s.run().map(Ran::Plant))
         }
         ServiceKind::Estimator => {
-            let s = EstimatorService::new(bus, cfg, opts)?;
+            let s = EstimatorService::new(bus, cfg, opts)?.with_go(go.clone());
             Box::new(move || s.run().map(Ran::Estimator))
         }
         ServiceKind::Reference => {
@@ -64,11 +65,11 @@ pub fn build<B: Bus>(
         }
         ServiceKind::Shaper => {
             let shaper = flatflow_shaper::build(cfg.shaper, cfg.shaper_model.as_deref())?;
-            let s = ShaperService::new(bus, shaper, opts)?;
+            let s = ShaperService::new(bus, shaper, opts)?.with_go(go.clone());
             Box::new(move || s.run().map(|_| Ran::Done))
         }
         ServiceKind::Controller => {
-            let s = ControllerService::new(bus, cfg, opts)?;
+            let s = ControllerService::new(bus, cfg, opts)?.with_go(go.clone());
             Box::new(move || s.run().map(|_| Ran::Done))
         }
         ServiceKind::Logger => bail!("the logger records a bag: build it with services::logger"),

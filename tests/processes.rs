@@ -1,14 +1,18 @@
 //! End-to-end across processes: `flatflow run --transport iceoryx2|zenoh` starts every
 //! service as a child process over the real transport; the bag must equal the in-process
 //! one message for message (the central determinism property), and nothing may be left
-//! behind.
+//! behind. Services started by hand wait for a plant started after their timeout: before
+//! the go, the plant's handshake may take its own limit.
 
 mod common;
 
+use common::*;
 use flatflow_bag::Bag;
+use flatflow_core::config::ControllerKind;
 use flatflow_msgs::topics;
 use std::path::Path;
 use std::process::Command;
+use std::time::Duration;
 
 fn flatflow() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_flatflow"));
@@ -77,4 +81,28 @@ fn bags_are_identical_over_inproc_iceoryx2_and_zenoh() {
     let counts = Bag::open(&paths[1].1).unwrap().topics();
     assert_eq!(counts.get(topics::REPORT.name), Some(&5), "{counts:?}");
     assert!(counts.get(topics::COMMAND.name).copied().unwrap_or(0) > 0);
+}
+
+#[test]
+fn services_wait_for_a_plant_started_after_their_timeout() {
+    let dir = common::tmp();
+    let config = run_file(&dir, &short_config(ControllerKind::Pd, false, 2));
+    let bag = dir.path().join("late.mcap");
+    let s = Processes::new("iceoryx2", config, "late", false);
+    let mut children = vec![s.start_logger(&bag)];
+    for name in ["estimator", "reference", "shaper", "controller"] {
+        children.push(s.start(name, &["--timeout", "1"]));
+    }
+    // Three timeouts later: each service has heard no input yet, nor the go.
+    std::thread::sleep(Duration::from_secs(3));
+    children.push(s.start("plant", &["--timeout", "1"]));
+    wait_all_ok(children);
+    let b = Bag::open(&bag).unwrap();
+    let clocks = b.decode(&topics::CLOCK).unwrap();
+    let running = clocks
+        .iter()
+        .filter(|c| c.phase == flatflow_msgs::PHASE_RUNNING);
+    let commands = b.decode(&topics::COMMAND).unwrap();
+    assert!(commands.len() > 10, "{} commands", commands.len());
+    assert_eq!(commands.len(), running.count(), "a command for every tick");
 }

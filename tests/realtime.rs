@@ -2,7 +2,8 @@
 //! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
 //! the gap, and hand control back to a restarted controller. A stand-in controller that answers
 //! after a known delay shows when a command is applied. `--rt-priority P` puts the control
-//! path under SCHED_FIFO at P, the reference and the shaper at P - 1, and not the logger.
+//! path under SCHED_FIFO at P, the reference and the shaper at P - 1, and not the logger;
+//! `--keep-awake-us` keeps the CPUs awake around each tick only.
 
 mod common;
 
@@ -412,4 +413,54 @@ fn wake_probe_measures_both_ways_and_gives_a_verdict() {
             .any(|v| lines[2].starts_with(&format!("verdict: {v}"))),
         "{stdout}"
     );
+}
+
+/// The numbers of the plant's keep-awake summary line: (CPUs, spins, ended by the command,
+/// share of the flight's CPU time in %).
+fn awake_summary(log: &str) -> Option<(u64, u64, u64, f64)> {
+    // "kept C CPUs awake in S spins (E ended by the command), X CPU-s, P % of the ..."
+    let (_, rest) = log.lines().find_map(|l| l.split_once("kept "))?;
+    let w: Vec<&str> = rest.split_whitespace().collect();
+    let num = |i: usize| w.get(i)?.trim_start_matches('(').parse::<f64>().ok();
+    Some((num(0)? as u64, num(4)? as u64, num(6)? as u64, num(13)?))
+}
+
+/// `--keep-awake-us`: the plant keeps the CPUs awake around each tick only, and the spins
+/// end when the tick's command arrives, not at the cap; the flight is not disturbed.
+#[test]
+fn keep_awake_us_spins_around_each_tick_until_its_command() {
+    let dir = tmp();
+    let config = run_file(&dir, &short_config(ControllerKind::Pd, false, 3));
+    let bag = dir.path().join("awake.mcap");
+    let s = Processes::new("iceoryx2", config, "awake", true);
+    let mut children = vec![s.start_logger(&bag)];
+    children.extend(s.start_services(&["estimator", "reference", "shaper", "controller"]));
+    let log = dir.path().join("plant.log");
+    let plant = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))
+        .args(["service", "plant", "--transport", "iceoryx2", "--realtime"])
+        .args(["--namespace", &s.ns, "--keep-awake-us", "1000", "--config"])
+        .arg(&s.config)
+        .env("RUST_LOG", "flatflow_plant=info")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .expect("the plant starts");
+    children.push(ready(plant, "plant"));
+    wait_all_ok(children);
+    let text = std::fs::read_to_string(&log).unwrap();
+    let (cpus, spins, by_command, share) = awake_summary(&text).expect(&text);
+    let ticks = failsafe_flags(&bag);
+    assert!(ticks.iter().all(|t| t.1 == 0), "no failsafe: {ticks:?}");
+    let expected = ticks.len() as u64 * cpus;
+    assert!(cpus >= 1 && spins <= expected, "{text}");
+    assert!(
+        spins * 2 >= expected,
+        "most ticks' spins began in time: {text}"
+    );
+    assert!(
+        by_command * 2 >= spins,
+        "most spins ended by the command: {text}"
+    );
+    // From 1 ms before each 100 ms tick to its command: a few percent, far from all the time.
+    assert!(share > 0.0 && share < 20.0, "{text}");
 }

@@ -119,6 +119,12 @@ pub struct TimingArgs {
     #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
           value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
+    /// Real time: the plant keeps every CPU awake (a SCHED_IDLE spinner on each) from this
+    /// many microseconds before each tick's measurement until the tick's command arrives, so
+    /// that no hop waits for a halted CPU (ARCHITECTURE.md, "Idle CPUs in a virtual machine").
+    #[arg(long, env = "FLATFLOW_KEEP_AWAKE_US", requires = "realtime", value_name = "US",
+          value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub keep_awake_us: Option<u32>,
 }
 
 impl TimingArgs {
@@ -161,6 +167,9 @@ impl TimingArgs {
                 speed,
                 max_command_age_ticks: self.max_command_age,
                 priority: self.rt_priority,
+                keep_awake: self
+                    .keep_awake_us
+                    .map(|us| Duration::from_micros(u64::from(us))),
             }),
             run: None, // the registry's builder fills in the run's facts
         })

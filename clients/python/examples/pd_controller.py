@@ -17,7 +17,8 @@ the flat state stamped at the tick and the shaped window of the tick; compute th
 are bit-identical to the Rust controller's; tests/python_client.rs checks it); publish the
 ``Command``, the ``ControllerDiag`` (status 4, PD: no QP) and the ``Timing`` (the wall-clock
 time of the law, ns); on the END clock publish the ``Report`` and exit 0. Exits 1 with a
-message naming the silent peer after ``--timeout`` seconds without an input.
+message naming the silent peer after ``--timeout`` seconds without an input (for the first
+clock, before the plant's go, the plant's start-up handshake may take 30 s first).
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ G = 9.81
 MODE_NOMINAL = 0
 STATUS_PD = 4
 PHASE_END = 1
+#: The plant's start-up handshake may last the longer of this and its timeout, s
+#: (``HANDSHAKE_LIMIT`` in services/common/src/go.rs).
+HANDSHAKE_LIMIT_S = 30.0
 
 
 @dataclass
@@ -125,6 +129,24 @@ class Silent(Exception):
     """A lock-step wait timed out."""
 
 
+def first_clock(clock_sub, greeter, timeout: float):
+    """The first clock: ``timeout`` after the go (or the start, if later); before the go, the
+    plant's handshake may take its limit first (``Go::first_input_deadline``)."""
+    started = time.monotonic()
+    go_at = None
+    while True:
+        if go_at is None and greeter.go.is_set():
+            go_at = time.monotonic()
+        if go_at is None:
+            deadline = started + max(HANDSHAKE_LIMIT_S, timeout) + timeout
+        else:
+            deadline = max(go_at, started) + timeout
+        left = deadline - time.monotonic()
+        c = clock_sub.recv(min(max(left, 0.0), 0.05))
+        if c is not None or left <= 0:
+            return c, time.monotonic() - started
+
+
 def fly(args, cfg: RunConfig) -> int:
     bus = open_bus(args, alive_as="controller")
     codec = bus.codec
@@ -141,10 +163,15 @@ def fly(args, cfg: RunConfig) -> int:
         greeter = Greeter(bus, "controller")
         print("READY controller", flush=True)
         try:
+            first = True
             while True:
-                c = clock_sub.recv(args.timeout)
+                if first:
+                    c, waited = first_clock(clock_sub, greeter, args.timeout)
+                    first = False
+                else:
+                    c, waited = clock_sub.recv(args.timeout), args.timeout
                 if c is None:
-                    raise Silent(f"no clock within {args.timeout} s (is the plant running?)")
+                    raise Silent(f"no clock within {waited:.3f} s (is the plant running?)")
                 if c.phase == PHASE_END:
                     ep.report(c.header.stamp_ns)
                     return cmd_pub.published

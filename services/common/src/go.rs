@@ -1,20 +1,30 @@
-//! The plant's go as one process heard it.
+//! The plant's go as one process heard it, and how long a service waits for its input.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::Duration;
+use std::sync::{Arc, OnceLock};
+use std::time::{Duration, Instant};
 
 /// How often a service that acts on the go looks at it while it waits for its first input:
 /// before the flight only, so the cost is nothing and the go is seen this late at most.
 pub const GO_POLL: Duration = Duration::from_millis(1);
 
+/// How long the plant's start-up handshake may last at least (the plant waits the longer of
+/// this and its timeout for every expected peer); a service that awaits the go allows it too.
+pub const HANDSHAKE_LIMIT: Duration = Duration::from_secs(30);
+
 /// Set once the plant has said go: every publisher then reaches every subscriber (the
 /// start-up handshake, ARCHITECTURE.md), so a service may publish before its first input.
-/// Cheap to clone; the clones share one flag. Never set where no go is heard (a service
-/// re-simulated from a bag), and set from the start where every endpoint exists before any
-/// service runs (one process).
+/// Cheap to clone; the clones share one record of when it came. Never set where no go is
+/// heard (a service re-simulated from a bag), and set from the start where every endpoint
+/// exists before any service runs (one process).
 #[derive(Debug, Clone, Default)]
-pub struct Go(Arc<AtomicBool>);
+pub struct Go(Arc<GoState>);
+
+#[derive(Debug, Default)]
+struct GoState {
+    at: OnceLock<Instant>,
+    /// A greeter listens for the plant's go (one service of a distributed run).
+    awaited: bool,
+}
 
 impl Go {
     /// A go already given.
@@ -24,13 +34,189 @@ impl Go {
         go
     }
 
-    /// Records the go.
+    /// A go not given yet that this process's greeter listens for: until it comes, a
+    /// service's first input may wait for the plant's handshake ([`Go::first_input_deadline`]).
+    pub fn awaited() -> Self {
+        Self(Arc::new(GoState {
+            at: OnceLock::new(),
+            awaited: true,
+        }))
+    }
+
+    /// Records the go (the first time only).
     pub fn give(&self) {
-        self.0.store(true, Ordering::SeqCst);
+        let _ = self.0.at.set(Instant::now());
     }
 
     /// Whether the go was given.
     pub fn is_given(&self) -> bool {
-        self.0.load(Ordering::SeqCst)
+        self.0.at.get().is_some()
+    }
+
+    /// Until when a service started at `started` waits for its first input: `timeout` after
+    /// the go (or after its start, if that was later). Before an awaited go, the plant may
+    /// still be waiting for its other peers, so the handshake's limit comes on top; with no
+    /// go to await, `timeout` after the start.
+    pub fn first_input_deadline(&self, started: Instant, timeout: Duration) -> Instant {
+        match self.0.at.get() {
+            Some(&at) => at.max(started) + timeout,
+            None if self.0.awaited => started + HANDSHAKE_LIMIT.max(timeout) + timeout,
+            None => started + timeout,
+        }
+    }
+}
+
+/// When a service gives up on its input: `timeout` after the last one and, before the first,
+/// as [`Go::first_input_deadline`] says.
+#[derive(Debug, Clone)]
+pub struct Patience {
+    go: Go,
+    timeout: Duration,
+    started: Instant,
+    last: Option<Instant>,
+}
+
+impl Patience {
+    /// Patience of a service starting now.
+    pub fn new(go: Go, timeout: Duration) -> Self {
+        Self {
+            go,
+            timeout,
+            started: Instant::now(),
+            last: None,
+        }
+    }
+
+    /// An input arrived now.
+    pub fn heard(&mut self) {
+        self.last = Some(Instant::now());
+    }
+
+    /// Whether an input arrived yet.
+    pub fn has_heard(&self) -> bool {
+        self.last.is_some()
+    }
+
+    /// When the service gives up if nothing arrives.
+    pub fn deadline(&self) -> Instant {
+        match self.last {
+            Some(last) => last + self.timeout,
+            None => self.go.first_input_deadline(self.started, self.timeout),
+        }
+    }
+
+    /// Time left before [`Patience::deadline`] (zero once it passed).
+    pub fn left(&self) -> Duration {
+        self.deadline().saturating_duration_since(Instant::now())
+    }
+
+    /// How long the service has waited: since its last input, or since it started (whole
+    /// milliseconds, for the error that says so).
+    pub fn waited(&self) -> Duration {
+        let waited = self.last.unwrap_or(self.started).elapsed();
+        Duration::from_millis(waited.as_millis() as u64)
+    }
+
+    /// Waits for an input with `recv` (which waits at most the duration it is given): in
+    /// slices of `slice` before the first input, since the go moves the deadline, then in
+    /// one wait. Looks once more when the deadline has passed (an input may be queued);
+    /// `None` if nothing came.
+    pub fn recv<T, E>(
+        &mut self,
+        slice: Duration,
+        mut recv: impl FnMut(Duration) -> Result<Option<T>, E>,
+    ) -> Result<Option<T>, E> {
+        loop {
+            let left = self.left();
+            let wait = if self.has_heard() {
+                left
+            } else {
+                left.min(slice)
+            };
+            if let Some(x) = recv(wait)? {
+                self.heard();
+                return Ok(Some(x));
+            }
+            if left.is_zero() {
+                return Ok(None);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: Duration = Duration::from_secs(10);
+
+    #[test]
+    fn without_an_awaited_go_the_first_input_has_the_timeout() {
+        let started = Instant::now();
+        assert_eq!(Go::default().first_input_deadline(started, T), started + T);
+    }
+
+    #[test]
+    fn before_an_awaited_go_the_handshake_comes_on_top() {
+        let started = Instant::now();
+        let go = Go::awaited();
+        let before = go.first_input_deadline(started, T);
+        assert_eq!(before, started + HANDSHAKE_LIMIT + T);
+        // A timeout longer than the handshake's limit is the plant's limit too.
+        let long = Duration::from_secs(60);
+        assert_eq!(
+            go.first_input_deadline(started, long),
+            started + long + long
+        );
+        go.give();
+        let after = go.first_input_deadline(started, T);
+        assert!(
+            after >= started + T && after < before,
+            "{after:?} vs {before:?}"
+        );
+    }
+
+    #[test]
+    fn a_go_given_before_the_start_counts_from_the_start() {
+        let go = Go::given();
+        std::thread::sleep(Duration::from_millis(2));
+        let started = Instant::now();
+        assert_eq!(go.first_input_deadline(started, T), started + T);
+    }
+
+    #[test]
+    fn patience_counts_from_the_last_input() {
+        let mut p = Patience::new(Go::default(), Duration::from_millis(20));
+        let got: Result<_, ()> = p.recv(GO_POLL, |_| Ok(Some(1)));
+        assert_eq!(got, Ok(Some(1)));
+        assert!(p.has_heard());
+        let mut waits = Vec::new();
+        let none: Result<Option<u8>, ()> = p.recv(GO_POLL, |d| {
+            waits.push(d);
+            std::thread::sleep(d);
+            Ok(None)
+        });
+        assert_eq!(none, Ok(None));
+        // After the first input, one wait for the rest of the timeout, not slices, and a
+        // last look once it has passed.
+        assert_eq!(waits.len(), 2, "{waits:?}");
+        assert!(waits[0] > Duration::from_millis(10), "{waits:?}");
+        assert_eq!(waits[1], Duration::ZERO);
+        assert!(p.waited() >= Duration::from_millis(20));
+    }
+
+    #[test]
+    fn patience_before_the_first_input_waits_in_slices() {
+        let mut p = Patience::new(Go::default(), Duration::from_millis(20));
+        let mut calls = 0;
+        let none: Result<Option<u8>, ()> = p.recv(Duration::from_millis(5), |d| {
+            calls += 1;
+            assert!(d <= Duration::from_millis(5));
+            std::thread::sleep(d);
+            Ok(None)
+        });
+        assert_eq!(none, Ok(None));
+        assert!(calls >= 4, "{calls} slices");
+        assert!(!p.has_heard());
     }
 }

@@ -9,7 +9,7 @@ mod go;
 mod priority;
 
 pub use endpoints::{Checked, Counted, Endpoints};
-pub use go::{Go, GO_POLL};
+pub use go::{Go, Patience, GO_POLL, HANDSHAKE_LIMIT};
 pub use priority::{priority_for, set_realtime_priority, PRIORITY_RANGE};
 
 use flatflow_bus::BusError;
@@ -78,6 +78,9 @@ pub struct Realtime {
     /// SCHED_FIFO priority of the services on the control path (None: the default policy);
     /// every service takes its own from it with [`priority_for`].
     pub priority: Option<u8>,
+    /// The plant keeps every CPU awake from this long before each tick's measurement until
+    /// the tick's command arrives (`flatflow_awake`; None: never).
+    pub keep_awake: Option<Duration>,
 }
 
 impl Default for Realtime {
@@ -86,6 +89,7 @@ impl Default for Realtime {
             speed: 1.0,
             max_command_age_ticks: 3,
             priority: None,
+            keep_awake: None,
         }
     }
 }
@@ -116,6 +120,9 @@ pub enum ServiceError {
         /// What is wrong.
         what: String,
     },
+    /// The CPUs could not be kept awake as asked.
+    #[error("plant: {0}")]
+    Awake(#[from] flatflow_awake::AwakeError),
     /// Real-time scheduling was asked for and refused.
     #[error("SCHED_FIFO priority {priority}: {reason} (it needs root or CAP_SYS_NICE)")]
     Priority {

@@ -11,8 +11,8 @@ use flatflow_core::pd::Pd;
 use flatflow_core::trajectory::RefSample;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind};
 use flatflow_service::{
-    flat_from_msg, input_to_msg, wall_ns, window_samples, Checked, Counted, Endpoints,
-    ServiceError, ServiceOptions,
+    flat_from_msg, input_to_msg, wall_ns, window_samples, Checked, Counted, Endpoints, Go,
+    Patience, ServiceError, ServiceOptions, END_POLL,
 };
 use std::time::{Duration, Instant};
 
@@ -175,6 +175,7 @@ pub struct ControllerService<B: Bus> {
     opts: ServiceOptions,
     /// Real time: ticks skipped because fresh inputs did not arrive in time.
     skipped_ticks: u64,
+    go: Go,
 }
 
 impl<B: Bus> ControllerService<B> {
@@ -197,7 +198,14 @@ impl<B: Bus> ControllerService<B> {
             endpoints: e,
             opts,
             skipped_ticks: 0,
+            go: Go::default(),
         })
+    }
+
+    /// Waits for the first clock as long as the plant's handshake may last while `go` is
+    /// awaited ([`Go::first_input_deadline`]; default: the timeout from the start).
+    pub fn with_go(self, go: Go) -> Self {
+        Self { go, ..self }
     }
 
     /// Reference points the law needs.
@@ -207,9 +215,11 @@ impl<B: Bus> ControllerService<B> {
 
     /// Answers every running tick until the END clock. Returns ticks answered.
     pub fn run(mut self) -> Result<u64, ServiceError> {
+        let mut patience = Patience::new(self.go.clone(), self.opts.timeout);
         loop {
-            let Some(mut c) = self.clock_sub.recv_timeout(self.opts.timeout)? else {
-                return Err(self.timeout("clock", "plant"));
+            let clock_sub = &mut self.clock_sub;
+            let Some(mut c) = patience.recv(END_POLL, |t| clock_sub.recv_timeout(t))? else {
+                return Err(self.timeout("clock", "plant", patience.waited()));
             };
             if self.opts.realtime.is_some() {
                 // Behind the wall clock: answer the newest tick only.
@@ -229,6 +239,8 @@ impl<B: Bus> ControllerService<B> {
                 return Ok(self.cmd_pub.published());
             }
             self.tick(c.tick, c.header.stamp_ns)?;
+            // The wait for the next clock starts once this tick is answered.
+            patience.heard();
         }
     }
 
@@ -253,7 +265,7 @@ impl<B: Bus> ControllerService<B> {
             } else {
                 (format!("reference window of tick {tick}"), "shaper")
             };
-            return Err(self.timeout(&what, peer));
+            return Err(self.timeout(&what, peer, self.opts.timeout));
         };
         let started = Instant::now();
         let out = self
@@ -285,12 +297,12 @@ impl<B: Bus> ControllerService<B> {
         Ok(())
     }
 
-    fn timeout(&self, what: &str, peer: &'static str) -> ServiceError {
+    fn timeout(&self, what: &str, peer: &'static str, waited: Duration) -> ServiceError {
         ServiceError::Timeout {
             service: "controller",
             what: what.to_string(),
             peer,
-            waited: self.opts.timeout,
+            waited,
         }
     }
 }

@@ -7,9 +7,9 @@ use flatflow_core::dynamics::Measured;
 use flatflow_core::estimator::{Estimator, EstimatorTuning};
 use flatflow_msgs::{self as msg, topics, Message, ServiceKind};
 use flatflow_service::{
-    flat_to_msg, wall_ns, Checked, Counted, Endpoints, ServiceError, ServiceOptions, END_POLL,
+    flat_to_msg, wall_ns, Checked, Counted, Endpoints, Go, Patience, ServiceError, ServiceOptions,
+    END_POLL,
 };
-use std::time::Duration;
 
 /// What the estimator did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -32,6 +32,7 @@ pub struct EstimatorService<B: Bus> {
     opts: ServiceOptions,
     last_stamp: Option<u64>,
     stats: EstimatorStats,
+    go: Go,
 }
 
 impl<B: Bus> EstimatorService<B> {
@@ -47,14 +48,20 @@ impl<B: Bus> EstimatorService<B> {
             opts,
             last_stamp: None,
             stats: EstimatorStats::default(),
+            go: Go::default(),
         })
+    }
+
+    /// Waits for the first measurement as long as the plant's handshake may last while `go`
+    /// is awaited ([`Go::first_input_deadline`]; default: the timeout from the start).
+    pub fn with_go(self, go: Go) -> Self {
+        Self { go, ..self }
     }
 
     /// Runs until the plant's END clock and the final measurement it announces.
     pub fn run(mut self) -> Result<EstimatorStats, ServiceError> {
         let mut end_stamp = None;
-        let mut silent = Duration::ZERO;
-        let poll = END_POLL;
+        let mut patience = Patience::new(self.go.clone(), self.opts.timeout);
         loop {
             while let Some(c) = self.clock_sub.try_recv()? {
                 if c.phase == msg::PHASE_END {
@@ -67,22 +74,20 @@ impl<B: Bus> EstimatorService<B> {
                     return Ok(self.stats);
                 }
             }
-            match self.meas_sub.recv_timeout(poll)? {
+            match self.meas_sub.recv_timeout(END_POLL.min(patience.left()))? {
                 Some(m) => {
-                    silent = Duration::ZERO;
+                    patience.heard();
                     self.process(&m)?;
                 }
-                None => {
-                    silent += poll;
-                    if silent >= self.opts.timeout {
-                        return Err(ServiceError::Timeout {
-                            service: "estimator",
-                            what: "measurement".into(),
-                            peer: "plant",
-                            waited: silent,
-                        });
-                    }
+                None if patience.left().is_zero() => {
+                    return Err(ServiceError::Timeout {
+                        service: "estimator",
+                        what: "measurement".into(),
+                        peer: "plant",
+                        waited: patience.waited(),
+                    });
                 }
+                None => {}
             }
         }
     }

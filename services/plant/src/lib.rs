@@ -45,6 +45,8 @@ pub struct Plant<B: Bus> {
     meas_ns: u64,
     opts: ServiceOptions,
     stats: PlantStats,
+    /// Real time: the CPUs kept awake around each tick (`Realtime::keep_awake`).
+    wake: Option<realtime::Wake>,
 }
 
 impl<B: Bus> Plant<B> {
@@ -88,6 +90,7 @@ impl<B: Bus> Plant<B> {
             meas_ns: measurement_ns(cfg),
             opts,
             stats: PlantStats::default(),
+            wake: None,
         })
     }
 

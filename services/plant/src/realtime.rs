@@ -6,9 +6,12 @@
 //! vehicle sees the delay the pipeline really has. A measurement is published when the wall
 //! clock reaches its instant, after the steps before it. Hover holds when the newest command
 //! is too old. `/plant/realtime` records, per tick, where the time went on the way from the
-//! tick's measurement to its command's application ([`Hops`]).
+//! tick's measurement to its command's application ([`Hops`]). With `keep_awake` the CPUs
+//! are kept out of idle from a lead before each tick's measurement until its command
+//! arrives ([`Wake`]).
 
 use super::{Plant, PlantStats};
+use flatflow_awake::{Awake, AwakeOptions};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::flatness::Input;
 use flatflow_msgs::{self as msg, SeqStamp};
@@ -85,6 +88,74 @@ impl Hops {
     }
 }
 
+/// The longest the CPUs are kept awake after a tick's measurement when its command does not
+/// come (at most a quarter of the tick period, so that a silent controller costs little).
+const MAX_AWAKE_CAP: Duration = Duration::from_millis(5);
+
+/// The CPUs kept awake around each tick's measurement: each tick is announced one tick
+/// ahead, while the spinners still sleep, and its spin ends when its command is taken.
+pub(crate) struct Wake {
+    awake: Awake,
+    /// (tick, moment) of the two ticks announced last.
+    moments: [(u64, u64); 2],
+    period: Duration,
+}
+
+impl Wake {
+    fn start(lead: Duration, period: Duration) -> Result<Self, ServiceError> {
+        if lead >= period {
+            return Err(ServiceError::Config {
+                service: "plant",
+                what: format!(
+                    "keep-awake lead {lead:?} is not shorter than the tick period {period:?}"
+                ),
+            });
+        }
+        let cap = (period / 4).min(MAX_AWAKE_CAP);
+        let awake = Awake::start(AwakeOptions { lead, cap })?;
+        tracing::info!(
+            "keeping {} CPUs awake from {} us before each tick's measurement until its command (at most {} us after)",
+            awake.cpus(),
+            lead.as_micros(),
+            cap.as_micros()
+        );
+        Ok(Self {
+            awake,
+            moments: [(u64::MAX, 0); 2],
+            period,
+        })
+    }
+
+    /// Tick `tick` measures at `at`.
+    fn announce(&mut self, tick: u64, at: Instant) {
+        let id = self.awake.expect(at);
+        self.moments = [self.moments[1], (tick, id)];
+    }
+
+    /// The command of tick `tick` was taken.
+    fn answered(&self, tick: u64) {
+        for (t, id) in self.moments {
+            if t == tick {
+                self.awake.done(id);
+            }
+        }
+    }
+
+    /// What it cost, for the plant's log.
+    fn summary(&self, ticks: u64) -> String {
+        let s = self.awake.stats();
+        let flight = self.period.as_secs_f64() * ticks as f64 * s.cpus as f64;
+        format!(
+            "kept {} CPUs awake in {} spins ({} ended by the command), {:.3} CPU-s, {:.2} % of the flight's CPU time",
+            s.cpus,
+            s.spins,
+            s.ended_done,
+            s.spun_ns as f64 * 1e-9,
+            100.0 * s.spun_ns as f64 * 1e-9 / flight.max(f64::MIN_POSITIVE)
+        )
+    }
+}
+
 /// Where in a step of wall-clock span `step` an instant falls, as a fraction in [0, 1].
 fn fraction(step: &Range<Instant>, at: Instant) -> f64 {
     let span = step.end.saturating_duration_since(step.start).as_secs_f64();
@@ -99,6 +170,12 @@ impl<B: Bus> Plant<B> {
         let start = self.tick0(rt);
         let wall =
             |stamp_ns: u64| start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / rt.speed);
+        let tick_ns = self.meas_ns * self.meas_per_tick;
+        if let Some(lead) = rt.keep_awake {
+            let mut w = Wake::start(lead, wall(tick_ns) - start)?;
+            w.announce(0, start);
+            self.wake = Some(w);
+        }
         let step_ns = self.meas_ns / self.steps_per_meas;
         let mut cmds = Commands::default();
         let mut index = 0u64;
@@ -136,6 +213,9 @@ impl<B: Bus> Plant<B> {
                         tick,
                         phase: msg::PHASE_RUNNING,
                     })?;
+                    if let Some(w) = self.wake.as_mut().filter(|_| tick + 1 < self.n_ticks) {
+                        w.announce(tick + 1, wall(stamp + tick_ns));
+                    }
                     let done_jitter = std::mem::replace(&mut jitter, late);
                     if tick > 0 {
                         self.tick_done(tick - 1, &cmds, &done, done_jitter, rt, &mut gaps)?;
@@ -157,6 +237,9 @@ impl<B: Bus> Plant<B> {
         // The plant's own account of its failsafe, whatever reached the logger (a cut link
         // loses /plant/realtime records too; the container fault drills read this line).
         tracing::info!("real-time flight over: failsafe gaps (first-last tick): {gaps}");
+        if let Some(w) = self.wake.take() {
+            tracing::info!("{}", w.summary(self.n_ticks));
+        }
         self.finish(index)
     }
 
@@ -205,6 +288,9 @@ impl<B: Bus> Plant<B> {
             if cmds.arrived.len() >= MAX_DRAIN {
                 cmds.arrived.pop_front();
                 self.stats.stale_commands += 1;
+            }
+            if let Some(w) = &self.wake {
+                w.answered(c.tick);
             }
             cmds.arrived.push_back(Arrival {
                 tick: c.tick,

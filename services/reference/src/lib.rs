@@ -11,9 +11,9 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind, MAX_REF_POINTS};
 use flatflow_service::{
-    ref_to_msg, tick_ns, Checked, Counted, Endpoints, Go, ServiceError, ServiceOptions, GO_POLL,
+    ref_to_msg, tick_ns, Checked, Counted, Endpoints, Go, Patience, ServiceError, ServiceOptions,
+    END_POLL, GO_POLL,
 };
-use std::time::Instant;
 
 /// The reference service, endpoints created.
 pub struct ReferenceService<B: Bus> {
@@ -102,13 +102,14 @@ impl<B: Bus> ReferenceService<B> {
     /// `k` the window of tick `k` unless it went out ahead, and tick `k + 1` if the flight
     /// has it. Returns windows published.
     pub fn run(mut self) -> Result<u64, ServiceError> {
+        let mut patience = Patience::new(self.go.clone(), self.opts.timeout);
         loop {
-            let Some(c) = self.next_clock()? else {
+            let Some(c) = self.next_clock(&mut patience)? else {
                 return Err(ServiceError::Timeout {
                     service: "reference",
                     what: "clock".into(),
                     peer: "plant",
-                    waited: self.opts.timeout,
+                    waited: patience.waited(),
                 });
             };
             if c.phase == msg::PHASE_END {
@@ -119,25 +120,25 @@ impl<B: Bus> ReferenceService<B> {
         }
     }
 
-    /// The next clock within the timeout. Before the first one, looks at the go every
+    /// The next clock within `patience`. Before the first one, looks at the go every
     /// [`GO_POLL`] and, once it is given, publishes the windows of ticks 0 and 1 at once.
-    fn next_clock(&mut self) -> Result<Option<msg::Clock>, ServiceError> {
-        let deadline = Instant::now() + self.opts.timeout;
+    fn next_clock(&mut self, patience: &mut Patience) -> Result<Option<msg::Clock>, ServiceError> {
         while self.next.is_none() {
             if self.go.is_given() {
                 self.publish_first()?;
                 break;
             }
-            let left = deadline.saturating_duration_since(Instant::now());
+            let left = patience.left();
+            if let Some(c) = self.clock_sub.recv_timeout(left.min(GO_POLL))? {
+                patience.heard();
+                return Ok(Some(c));
+            }
             if left.is_zero() {
                 return Ok(None);
             }
-            if let Some(c) = self.clock_sub.recv_timeout(left.min(GO_POLL))? {
-                return Ok(Some(c));
-            }
         }
-        let left = deadline.saturating_duration_since(Instant::now());
-        Ok(self.clock_sub.recv_timeout(left)?)
+        let clock_sub = &mut self.clock_sub;
+        Ok(patience.recv(END_POLL, |t| clock_sub.recv_timeout(t))?)
     }
 
     /// The windows of ticks 0 and 1 (those the flight has), as clock 0 asks for them: a

@@ -10,7 +10,9 @@ pub use learned::{average_overlapping, LearnedShaper, Predictor, MAX_OFFSET_M};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::ShaperKind;
 use flatflow_msgs::{self as msg, topics, ServiceKind};
-use flatflow_service::{Checked, Counted, Endpoints, ServiceError, ServiceOptions, END_POLL};
+use flatflow_service::{
+    Checked, Counted, Endpoints, Go, Patience, ServiceError, ServiceOptions, END_POLL,
+};
 use std::path::{Path, PathBuf};
 
 /// A reference shaper: turns the raw window into the one the controller follows.
@@ -108,6 +110,7 @@ pub struct ShaperService<B: Bus, S: Shaper> {
     out_pub: Counted<B::Pub<msg::ReferenceWindow>>,
     endpoints: Endpoints<B>,
     opts: ServiceOptions,
+    go: Go,
 }
 
 impl<B: Bus, S: Shaper> ShaperService<B, S> {
@@ -121,14 +124,21 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
             out_pub: e.publisher(topics::REFERENCE_SHAPED)?,
             endpoints: e,
             opts,
+            go: Go::default(),
         })
+    }
+
+    /// Waits for the first raw window as long as the plant's handshake may last while `go`
+    /// is awaited ([`Go::first_input_deadline`]; default: the timeout from the start).
+    pub fn with_go(self, go: Go) -> Self {
+        Self { go, ..self }
     }
 
     /// Shapes every raw window of ticks 0..END. Returns windows published.
     pub fn run(mut self) -> Result<u64, ServiceError> {
         let mut end: Option<(u64, u64)> = None;
         let mut next_tick = 0;
-        let mut silent = std::time::Duration::ZERO;
+        let mut patience = Patience::new(self.go.clone(), self.opts.timeout);
         loop {
             while let Some(c) = self.clock_sub.try_recv()? {
                 if c.phase == msg::PHASE_END {
@@ -147,20 +157,18 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
                 self.endpoints.report(stamp)?;
                 return Ok(n);
             }
-            let poll = END_POLL.min(self.opts.timeout);
-            let Some(raw) = self.raw_sub.recv_timeout(poll)? else {
-                silent += poll;
-                if silent >= self.opts.timeout {
+            let Some(raw) = self.raw_sub.recv_timeout(END_POLL.min(patience.left()))? else {
+                if patience.left().is_zero() {
                     return Err(ServiceError::Timeout {
                         service: "shaper",
                         what: "raw reference".into(),
                         peer: "reference",
-                        waited: silent,
+                        waited: patience.waited(),
                     });
                 }
                 continue;
             };
-            silent = std::time::Duration::ZERO;
+            patience.heard();
             next_tick = raw.tick + 1;
             let shaped = self.shaper.shape(&raw);
             self.out_pub.publish(shaped)?;
