@@ -88,14 +88,17 @@ fn services_wait_for_a_plant_started_after_their_timeout() {
     let dir = common::tmp();
     let config = run_file(&dir, &short_config(ControllerKind::Pd, false, 2));
     let bag = dir.path().join("late.mcap");
-    let s = Processes::new("iceoryx2", config, "late", false);
+    // Over zenoh: an iceoryx2 flight here would show in the node count of the test beside.
+    let s = Processes::new("zenoh", config, "late", false);
     let mut children = vec![s.start_logger(&bag)];
+    let mut args = s.connect();
+    args.extend(["--timeout", "2"]);
     for name in ["estimator", "reference", "shaper", "controller"] {
-        children.push(s.start(name, &["--timeout", "1"]));
+        children.push(s.start(name, &args));
     }
-    // Three timeouts later: each service has heard no input yet, nor the go.
-    std::thread::sleep(Duration::from_secs(3));
-    children.push(s.start("plant", &["--timeout", "1"]));
+    // Two and a half timeouts later: each service has heard no input yet, nor the go.
+    std::thread::sleep(Duration::from_secs(5));
+    children.push(s.start("plant", &args));
     wait_all_ok(children);
     let b = Bag::open(&bag).unwrap();
     let clocks = b.decode(&topics::CLOCK).unwrap();

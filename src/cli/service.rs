@@ -100,7 +100,9 @@ pub fn tls_of(dir: &Path, identity: &str) -> Result<ZenohTls> {
 /// Lock-step timeout and real-time mode, shared by `run` and `service`.
 #[derive(Debug, Clone, Args)]
 pub struct TimingArgs {
-    /// Seconds a lock-step wait may last before the run fails, naming the silent service.
+    /// Seconds a lock-step wait may last before the run fails, naming the silent service (a
+    /// service's first input, before the plant's go, may take the start-up handshake's limit,
+    /// 30 s or this if longer, on top).
     #[arg(long, default_value_t = 10.0)]
     pub timeout: f64,
     /// Real-time mode: the plant follows the wall clock and never waits for a command; it
@@ -119,9 +121,10 @@ pub struct TimingArgs {
     #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
           value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
-    /// Real time: the plant keeps every CPU awake (a SCHED_IDLE spinner on each) from this
-    /// many microseconds before each tick's measurement until the tick's command arrives, so
-    /// that no hop waits for a halted CPU (ARCHITECTURE.md, "Idle CPUs in a virtual machine").
+    /// Real time, the plant only: keep every CPU awake (a SCHED_IDLE spinner on each) from
+    /// this many microseconds before each tick's measurement until the tick's command
+    /// arrives, or a quarter tick period (5 ms at most) after the measurement, so that no hop
+    /// waits for a halted CPU (ARCHITECTURE.md, "Idle CPUs in a virtual machine").
     #[arg(long, env = "FLATFLOW_KEEP_AWAKE_US", requires = "realtime", value_name = "US",
           value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub keep_awake_us: Option<u32>,

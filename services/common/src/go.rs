@@ -216,7 +216,8 @@ mod tests {
             Ok(None)
         });
         assert_eq!(none, Ok(None));
-        assert!(calls >= 4, "{calls} slices");
+        // 20 ms in slices of 5 ms at most (sleeps overrun, so perhaps fewer than four).
+        assert!(calls >= 2, "{calls} slices");
         assert!(!p.has_heard());
     }
 }

@@ -27,7 +27,9 @@ pub const END_POLL: Duration = Duration::from_millis(5);
 /// Settings every service takes besides the run configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ServiceOptions {
-    /// How long a lock-step wait may last before the run ends with an error naming the peer.
+    /// How long a lock-step wait may last before the run ends with an error naming the peer
+    /// (a service's first input, before the plant's go, may also wait out the handshake:
+    /// [`Go::first_input_deadline`]).
     pub timeout: Duration,
     /// Real-time mode instead of lock-step (`None`: lock-step).
     pub realtime: Option<Realtime>,
@@ -79,7 +81,8 @@ pub struct Realtime {
     /// every service takes its own from it with [`priority_for`].
     pub priority: Option<u8>,
     /// The plant keeps every CPU awake from this long before each tick's measurement until
-    /// the tick's command arrives (`flatflow_awake`; None: never).
+    /// the tick's command arrives, or at most a quarter tick period (5 ms at most) after the
+    /// measurement (`flatflow_awake`; None: never). The other services ignore it.
     pub keep_awake: Option<Duration>,
 }
 
@@ -120,9 +123,6 @@ pub enum ServiceError {
         /// What is wrong.
         what: String,
     },
-    /// The CPUs could not be kept awake as asked.
-    #[error("plant: {0}")]
-    Awake(#[from] flatflow_awake::AwakeError),
     /// Real-time scheduling was asked for and refused.
     #[error("SCHED_FIFO priority {priority}: {reason} (it needs root or CAP_SYS_NICE)")]
     Priority {

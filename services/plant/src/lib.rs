@@ -72,6 +72,12 @@ impl<B: Bus> Plant<B> {
         opts: ServiceOptions,
     ) -> Result<Self, ServiceError> {
         let v = &cfg.vehicle;
+        let meas_per_tick = measurements_per_tick(cfg);
+        // Before the handshake: a lead the period cannot hold fails at once, not after the go.
+        let wake = match opts.realtime {
+            Some(rt) => realtime::Wake::for_run(rt, measurement_ns(cfg) * meas_per_tick)?,
+            None => None,
+        };
         let mut e = Endpoints::new(bus, ServiceKind::Plant, opts.run)?;
         Ok(Self {
             vehicle: Vehicle::new(v, start.0, start.1, cfg.seed),
@@ -85,12 +91,12 @@ impl<B: Bus> Plant<B> {
                 .transpose()?,
             endpoints: e,
             n_ticks,
-            meas_per_tick: measurements_per_tick(cfg),
+            meas_per_tick,
             steps_per_meas: (v.physics_hz / v.measurement_hz).round() as u64,
             meas_ns: measurement_ns(cfg),
             opts,
             stats: PlantStats::default(),
-            wake: None,
+            wake,
         })
     }
 

@@ -102,6 +102,16 @@ pub(crate) struct Wake {
 }
 
 impl Wake {
+    /// The spinners `rt` asks for (none without `keep_awake`), for ticks `tick_ns` apart in
+    /// simulated time. They wait on a condition variable until the first tick is announced.
+    pub(crate) fn for_run(rt: Realtime, tick_ns: u64) -> Result<Option<Self>, ServiceError> {
+        let Some(lead) = rt.keep_awake else {
+            return Ok(None);
+        };
+        let period = Duration::from_secs_f64(tick_ns as f64 * 1e-9 / rt.speed);
+        Self::start(lead, period).map(Some)
+    }
+
     fn start(lead: Duration, period: Duration) -> Result<Self, ServiceError> {
         if lead >= period {
             return Err(ServiceError::Config {
@@ -112,7 +122,10 @@ impl Wake {
             });
         }
         let cap = (period / 4).min(MAX_AWAKE_CAP);
-        let awake = Awake::start(AwakeOptions { lead, cap })?;
+        let awake = Awake::start(AwakeOptions { lead, cap }).map_err(|e| ServiceError::Config {
+            service: "plant",
+            what: e.to_string(),
+        })?;
         tracing::info!(
             "keeping {} CPUs awake from {} us before each tick's measurement until its command (at most {} us after)",
             awake.cpus(),
@@ -146,10 +159,12 @@ impl Wake {
         let s = self.awake.stats();
         let flight = self.period.as_secs_f64() * ticks as f64 * s.cpus as f64;
         format!(
-            "kept {} CPUs awake in {} spins ({} ended by the command), {:.3} CPU-s, {:.2} % of the flight's CPU time",
+            "kept {} CPUs awake in {} spins ({} ended by the command; {} late, {} ticks skipped), {:.3} CPU-s, {:.2} % of the flight's CPU time",
             s.cpus,
             s.spins,
             s.ended_done,
+            s.late,
+            s.skipped,
             s.spun_ns as f64 * 1e-9,
             100.0 * s.spun_ns as f64 * 1e-9 / flight.max(f64::MIN_POSITIVE)
         )
@@ -171,10 +186,8 @@ impl<B: Bus> Plant<B> {
         let wall =
             |stamp_ns: u64| start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / rt.speed);
         let tick_ns = self.meas_ns * self.meas_per_tick;
-        if let Some(lead) = rt.keep_awake {
-            let mut w = Wake::start(lead, wall(tick_ns) - start)?;
+        if let Some(w) = self.wake.as_mut() {
             w.announce(0, start);
-            self.wake = Some(w);
         }
         let step_ns = self.meas_ns / self.steps_per_meas;
         let mut cmds = Commands::default();
