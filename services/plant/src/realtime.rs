@@ -159,7 +159,7 @@ impl Wake {
         let s = self.awake.stats();
         let flight = self.period.as_secs_f64() * ticks as f64 * s.cpus as f64;
         format!(
-            "kept {} CPUs awake in {} spins ({} ended by the command; {} late, {} ticks skipped), {:.3} CPU-s, {:.2} % of the flight's CPU time",
+            "kept {} CPUs awake in {} spins ({} ended by the command; {} late, {} ticks skipped), {:.3} s spinning (wall time, preemptions included), {:.2} % of the flight's time on all CPUs",
             s.cpus,
             s.spins,
             s.ended_done,
