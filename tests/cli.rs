@@ -189,3 +189,25 @@ fn physics_hz_sets_the_vehicles_step_in_the_run_file() {
         "{fast}"
     );
 }
+
+/// `flatflow config` takes what the run file holds, and refuses what only a flight uses
+/// rather than drop it unseen.
+#[test]
+fn config_refuses_options_of_the_flight_only() {
+    for extra in [["--realtime"], ["--json"]] {
+        let out = flatflow().arg("config").args(extra).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{extra:?} accepted");
+        assert!(
+            err.contains(&format!("unexpected argument '{}'", extra[0])),
+            "{err}"
+        );
+    }
+    let out = flatflow()
+        .args(["config", "--controller", "pd", "--seed", "7"])
+        .output()
+        .unwrap();
+    succeeded(&out);
+    let toml = String::from_utf8_lossy(&out.stdout);
+    assert!(toml.contains("seed = 7"), "{toml}");
+}

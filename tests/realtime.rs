@@ -415,27 +415,6 @@ fn wake_probe_measures_both_ways_and_gives_a_verdict() {
     );
 }
 
-/// The numbers of the plant's keep-awake summary line: (CPUs, spins, ended by the command,
-/// share of the flight's CPU time in %).
-fn awake_summary(log: &str) -> Option<(u64, u64, u64, f64)> {
-    // "kept C CPUs awake in S spins (E ended by the command; ...), X CPU-s, P % of the ..."
-    let (_, rest) = log.lines().find_map(|l| l.split_once("kept "))?;
-    let w: Vec<&str> = rest.split_whitespace().collect();
-    let before = |label: &str| -> Option<f64> {
-        let at = w.iter().position(|x| *x == label)?;
-        w.get(at.checked_sub(1)?)?
-            .trim_start_matches('(')
-            .parse()
-            .ok()
-    };
-    Some((
-        before("CPUs")? as u64,
-        before("spins")? as u64,
-        before("ended")? as u64,
-        before("%")?,
-    ))
-}
-
 /// `--keep-awake-us`: the plant keeps the CPUs awake around each tick only, and the spins
 /// end when the tick's command arrives, not at the cap; the flight is not disturbed.
 #[test]

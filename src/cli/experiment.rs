@@ -163,7 +163,7 @@ pub fn fly_grid(a: &ExperimentArgs) -> Result<Vec<PathBuf>> {
         ));
         let name = default_bag(&cfg.trajectory.name, &cfg.label, c.seed);
         let bag = a.bags.join(name.file_name().context("bag name")?);
-        fly(&cfg, &bag, a.transport, &a.flight)
+        fly(&cfg, &bag, a.transport, &a.flight.timing)
             .with_context(|| format!("{} on {}", cfg.label, cfg.trajectory.name))?;
         bags.push(bag);
         bar.inc(1);

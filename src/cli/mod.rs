@@ -147,14 +147,34 @@ mod tests {
             let Command::Run(a) = cli.command else {
                 panic!("{line} parses as run")
             };
-            let e = a.flight.service_options().unwrap_err().to_string();
+            let e = a.timing.options().unwrap_err().to_string();
             assert!(e.contains("must be between"), "{line}: {e}");
         }
         let ok = Cli::try_parse_from(["flatflow", "run", "--timeout", "5"]).unwrap();
         let Command::Run(a) = ok.command else {
             panic!()
         };
-        assert!(a.flight.service_options().is_ok());
+        assert!(a.timing.options().is_ok());
+    }
+
+    #[test]
+    fn keep_awake_other_than_zero_needs_real_time() {
+        let options = |line: &str| {
+            let cli = Cli::try_parse_from(line.split_whitespace()).unwrap();
+            let Command::Run(a) = cli.command else {
+                panic!("{line} parses as run")
+            };
+            a.timing.options()
+        };
+        let e = options("flatflow run --keep-awake-us 1000").unwrap_err();
+        assert!(e.to_string().contains("needs --realtime"), "{e}");
+        let off = options("flatflow run --keep-awake-us 0").unwrap();
+        assert!(off.realtime.is_none());
+        let on = options("flatflow run --realtime --keep-awake-us 1000").unwrap();
+        let lead = on.realtime.and_then(|r| r.keep_awake);
+        assert_eq!(lead, Some(std::time::Duration::from_micros(1000)));
+        let zero = options("flatflow run --realtime --keep-awake-us 0").unwrap();
+        assert_eq!(zero.realtime.and_then(|r| r.keep_awake), None);
     }
 
     #[test]

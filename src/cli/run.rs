@@ -58,9 +58,9 @@ impl From<ShaperArg> for ShaperKind {
     }
 }
 
-/// Options shared by `run` and `experiment`: where configs come from, how the flight is set.
+/// Where configs come from and how the flight is set: part of the run configuration.
 #[derive(Debug, Clone, Args)]
-pub struct FlightArgs {
+pub struct SetupArgs {
     /// Config directory (vehicles/, trajectories/, model.toml, controller.toml).
     #[arg(long, value_name = "DIR")]
     pub config_dir: Option<PathBuf>,
@@ -93,11 +93,30 @@ pub struct FlightArgs {
     /// Directory holding dnn.onnx / densenet.onnx for the learned shapers [default: models/].
     #[arg(long, value_name = "DIR")]
     pub models: Option<PathBuf>,
+}
+
+/// Options shared by the commands that fly: the setup and the timing.
+#[derive(Debug, Clone, Args)]
+pub struct FlightArgs {
+    #[command(flatten)]
+    pub setup: SetupArgs,
     #[command(flatten)]
     pub timing: TimingArgs,
 }
 
 impl FlightArgs {
+    /// A run choice with these settings.
+    pub fn choice(&self) -> RunChoice {
+        self.setup.choice()
+    }
+
+    /// Service options; an out-of-range --timeout or --speed is an error.
+    pub fn service_options(&self) -> Result<ServiceOptions> {
+        self.timing.options()
+    }
+}
+
+impl SetupArgs {
     /// A run choice with these settings.
     pub fn choice(&self) -> RunChoice {
         let mut c = RunChoice {
@@ -117,11 +136,6 @@ impl FlightArgs {
         c.model = self.model.clone();
         c
     }
-
-    /// Service options; an out-of-range --timeout or --speed is an error.
-    pub fn service_options(&self) -> Result<ServiceOptions> {
-        self.timing.options()
-    }
 }
 
 fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
@@ -134,9 +148,10 @@ fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
         .map_err(|_| format!("expected three comma-separated numbers, got {s:?}"))
 }
 
-/// `flatflow run`: one flight.
+/// What the run configuration is made of (`flatflow config` prints it; `flatflow run`
+/// flies it).
 #[derive(Debug, Clone, Args)]
-pub struct RunArgs {
+pub struct ChoiceArgs {
     /// Controller.
     #[arg(long, value_enum, env = "FLATFLOW_CONTROLLER", default_value_t = ControllerArg::Fmpc)]
     pub controller: ControllerArg,
@@ -161,6 +176,15 @@ pub struct RunArgs {
     /// Noise and gust seed.
     #[arg(long, env = "FLATFLOW_SEED", default_value_t = 1)]
     pub seed: u64,
+    #[command(flatten)]
+    pub setup: SetupArgs,
+}
+
+/// `flatflow run`: one flight.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub choice: ChoiceArgs,
     /// How the services talk: separate processes over iceoryx2 (one host) or zenoh, or
     /// threads of this process (inproc).
     #[arg(long, value_enum, default_value_t = TransportArg::Iceoryx2)]
@@ -186,12 +210,12 @@ pub struct RunArgs {
     #[arg(long, hide = true)]
     pub status_json: bool,
     #[command(flatten)]
-    pub flight: FlightArgs,
+    pub timing: TimingArgs,
 }
 
 /// The run configuration these arguments describe.
-pub fn config_of(a: &RunArgs) -> Result<RunConfig> {
-    let mut choice = a.flight.choice();
+pub fn config_of(a: &ChoiceArgs) -> Result<RunConfig> {
+    let mut choice = a.setup.choice();
     choice.controller = Some(a.controller.into());
     choice.constrained = Some(a.constrained);
     choice.trajectory = a.trajectory.clone();
@@ -209,7 +233,7 @@ pub fn config_of(a: &RunArgs) -> Result<RunConfig> {
 #[derive(Debug, Clone, Args)]
 pub struct ConfigArgs {
     #[command(flatten)]
-    pub run: RunArgs,
+    pub choice: ChoiceArgs,
     /// Write the run file here instead of printing it (compose's setup service).
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -217,7 +241,7 @@ pub struct ConfigArgs {
 
 /// `flatflow config`: prints or writes the run configuration (what `service --config` reads).
 pub fn print_config(a: ConfigArgs) -> Result<()> {
-    let toml = config_of(&a.run)?.to_toml();
+    let toml = config_of(&a.choice)?.to_toml();
     match &a.out {
         None => print!("{toml}"),
         Some(path) => {
@@ -231,19 +255,19 @@ pub fn print_config(a: ConfigArgs) -> Result<()> {
 
 /// Runs one flight and prints its summary.
 pub fn main(a: RunArgs) -> Result<()> {
-    let cfg = config_of(&a)?;
+    let cfg = config_of(&a.choice)?;
     let bag = a
         .bag
         .clone()
-        .unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.seed));
+        .unwrap_or_else(|| default_bag(&cfg.trajectory.name, &cfg.label, a.choice.seed));
     let live = Live {
         foxglove: a.foxglove,
         wait_viewer: a.wait_viewer,
-        status_line: a.flight.timing.realtime && !a.json,
-        status_json: a.status_json && a.flight.timing.realtime,
+        status_line: a.timing.realtime && !a.json,
+        status_json: a.status_json && a.timing.realtime,
         run: Some(flatflow::services::run_facts(&cfg)?),
     };
-    let wall_s = fly_watched(&cfg, &bag, a.transport, &a.flight, &live)?;
+    let wall_s = fly_watched(&cfg, &bag, a.transport, &a.timing, &live)?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
     let m = &analysis.metrics;
     let summary = Flight {
@@ -274,9 +298,9 @@ pub fn fly(
     cfg: &RunConfig,
     bag: &Path,
     transport: TransportArg,
-    flight: &FlightArgs,
+    timing: &TimingArgs,
 ) -> Result<f64> {
-    fly_watched(cfg, bag, transport, flight, &Live::default())
+    fly_watched(cfg, bag, transport, timing, &Live::default())
 }
 
 /// [`fly`] with `live` watching.
@@ -284,11 +308,11 @@ pub fn fly_watched(
     cfg: &RunConfig,
     bag: &Path,
     transport: TransportArg,
-    flight: &FlightArgs,
+    timing: &TimingArgs,
     live: &Live,
 ) -> Result<f64> {
     let interrupted = super::interrupt_flag()?;
-    let options = flight.service_options()?;
+    let options = timing.options()?;
     if transport == TransportArg::Zenoh && live.wanted() {
         // Before the view's threads exist: zenoh reads its runtime's size once.
         super::service::zenoh_on_one_thread(false, options.realtime.is_none());
@@ -297,7 +321,7 @@ pub fn fly_watched(
     let mut watcher = None;
     if transport == TransportArg::Inproc {
         // One process: the logger's thread shares the priority.
-        flight.timing.apply_priority(None)?;
+        timing.apply_priority(None)?;
         let attach = |bus: &InProcBus| -> Result<()> {
             if let Some(w) = watch.take() {
                 watcher = Some(Watcher::spawn(bus.clone(), w, live.printer())?);

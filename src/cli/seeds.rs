@@ -317,7 +317,7 @@ fn bag_name(c: &Cell) -> String {
 
 /// One flight and the metrics of its bag (removed unless --keep-bags).
 fn fly_one(a: &SeedsArgs, cfg: &RunConfig, bag: &Path) -> Result<RunMetrics> {
-    fly(cfg, bag, TransportArg::Inproc, &a.flight)?;
+    fly(cfg, bag, TransportArg::Inproc, &a.flight.timing)?;
     let m = analyze_bag(bag, &AnalyzeOptions::default()).context("analysing its bag")?;
     if !a.keep_bags {
         std::fs::remove_file(bag).with_context(|| format!("removing {}", bag.display()))?;

@@ -124,9 +124,10 @@ pub struct TimingArgs {
     /// Real time, the plant only: keep every CPU awake (a SCHED_IDLE spinner on each) from
     /// this many microseconds before each tick's measurement until the tick's command
     /// arrives, or a quarter tick period (5 ms at most) after the measurement, so that no hop
-    /// waits for a halted CPU (ARCHITECTURE.md, "Idle CPUs in a virtual machine").
-    #[arg(long, env = "FLATFLOW_KEEP_AWAKE_US", requires = "realtime", value_name = "US",
-          value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    /// waits for a halted CPU (ARCHITECTURE.md, "Idle CPUs in a virtual machine"). 0 is off,
+    /// as when not given (compose passes 0 for an unset variable).
+    #[arg(long, env = "FLATFLOW_KEEP_AWAKE_US", value_name = "US",
+          value_parser = clap::value_parser!(u32).range(0..=100_000))]
     pub keep_awake_us: Option<u32>,
 }
 
@@ -162,6 +163,11 @@ impl TimingArgs {
                 ))
             }
         };
+        // Checked here, not by clap's `requires`: a 0 (off) must pass without --realtime.
+        let keep_awake = self.keep_awake_us.filter(|&us| us > 0);
+        if keep_awake.is_some() && !self.realtime {
+            anyhow::bail!("--keep-awake-us (FLATFLOW_KEEP_AWAKE_US) other than 0 needs --realtime");
+        }
         let timeout = within("--timeout (s)", self.timeout, 0.1, 3600.0)?;
         let speed = within("--speed", self.speed, 0.01, 1000.0)?;
         Ok(ServiceOptions {
@@ -170,9 +176,7 @@ impl TimingArgs {
                 speed,
                 max_command_age_ticks: self.max_command_age,
                 priority: self.rt_priority,
-                keep_awake: self
-                    .keep_awake_us
-                    .map(|us| Duration::from_micros(u64::from(us))),
+                keep_awake: keep_awake.map(|us| Duration::from_micros(u64::from(us))),
             }),
             run: None, // the registry's builder fills in the run's facts
         })

@@ -104,6 +104,7 @@ pub fn main(a: StudyArgs) -> Result<()> {
     }
     let config_dir = a
         .flight
+        .setup
         .config_dir
         .clone()
         .unwrap_or_else(default_config_dir);
@@ -114,10 +115,10 @@ pub fn main(a: StudyArgs) -> Result<()> {
         }
         println!("condition {}: {}", c.name, c.note);
         let mut flight: FlightArgs = a.flight.clone();
-        flight.wind = c.wind_mps.or(flight.wind);
-        flight.gusts = c.gust_std_mps.or(flight.gusts);
+        flight.setup.wind = c.wind_mps.or(flight.setup.wind);
+        flight.setup.gusts = c.gust_std_mps.or(flight.setup.gusts);
         if let Some(v) = &c.vehicle {
-            flight.vehicle = Some(config_dir.join(v));
+            flight.setup.vehicle = Some(config_dir.join(v));
         }
         let grid = ExperimentArgs {
             methods: methods.clone(),

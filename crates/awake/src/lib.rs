@@ -15,8 +15,8 @@ use std::sync::{mpsc, Arc, Condvar, Mutex, TryLockError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use thread_priority::{
-    set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy, ThreadPriority,
-    ThreadSchedulePolicy,
+    set_thread_priority_and_policy, thread_native_id, thread_schedule_policy,
+    NormalThreadSchedulePolicy, ThreadPriority, ThreadSchedulePolicy,
 };
 
 /// Why the spinners could not start.
@@ -214,8 +214,13 @@ fn settle(cpu: usize) -> Result<(), AwakeError> {
     set.set(cpu).map_err(AwakeError::Affinity)?;
     sched_setaffinity(Pid::from_raw(0), &set).map_err(AwakeError::Affinity)?;
     let idle = ThreadSchedulePolicy::Normal(NormalThreadSchedulePolicy::Idle);
-    set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, idle)
-        .map_err(|e| AwakeError::Policy(format!("{e:?}")))
+    match set_thread_priority_and_policy(thread_native_id(), ThreadPriority::Min, idle) {
+        Ok(()) => Ok(()),
+        // thread-priority sets nice 0 after the policy, which a niced unprivileged process
+        // may not; the kernel ignores nice under SCHED_IDLE, so the policy is what counts.
+        Err(_) if thread_schedule_policy().is_ok_and(|p| p == idle) => Ok(()),
+        Err(e) => Err(AwakeError::Policy(format!("{e:?}"))),
+    }
 }
 
 /// One CPU's spinner: waits for a moment, sleeps until its lead, spins until it is done or

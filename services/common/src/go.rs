@@ -117,9 +117,27 @@ impl Patience {
         Duration::from_millis(waited.as_millis() as u64)
     }
 
-    /// Waits for an input with `recv` (which waits at most the duration it is given): in
-    /// slices of `slice` before the first input, since the go moves the deadline, then in
-    /// one wait. Looks once more when the deadline has passed (an input may be queued);
+    /// One look for an input with `recv` (which waits at most the duration it is given),
+    /// waiting at most `slice` and what is left. `TimedOut` once a look made after the
+    /// deadline found nothing (an input may still be queued then, so one is always made).
+    pub fn poll<T, E>(
+        &mut self,
+        slice: Duration,
+        recv: impl FnOnce(Duration) -> Result<Option<T>, E>,
+    ) -> Result<Polled<T>, E> {
+        let left = self.left();
+        match recv(left.min(slice))? {
+            Some(x) => {
+                self.heard();
+                Ok(Polled::Got(x))
+            }
+            None if left.is_zero() => Ok(Polled::TimedOut),
+            None => Ok(Polled::Nothing),
+        }
+    }
+
+    /// Waits for an input with `recv`: in looks of `slice` before the first input, since the
+    /// go moves the deadline, then in one wait, and a last look once the deadline passed;
     /// `None` if nothing came.
     pub fn recv<T, E>(
         &mut self,
@@ -127,21 +145,29 @@ impl Patience {
         mut recv: impl FnMut(Duration) -> Result<Option<T>, E>,
     ) -> Result<Option<T>, E> {
         loop {
-            let left = self.left();
-            let wait = if self.has_heard() {
-                left
+            let slice = if self.has_heard() {
+                Duration::MAX
             } else {
-                left.min(slice)
+                slice
             };
-            if let Some(x) = recv(wait)? {
-                self.heard();
-                return Ok(Some(x));
-            }
-            if left.is_zero() {
-                return Ok(None);
+            match self.poll(slice, &mut recv)? {
+                Polled::Got(x) => return Ok(Some(x)),
+                Polled::TimedOut => return Ok(None),
+                Polled::Nothing => {}
             }
         }
     }
+}
+
+/// What one look of [`Patience::poll`] found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Polled<T> {
+    /// An input (recorded as heard).
+    Got(T),
+    /// Nothing yet; time is left.
+    Nothing,
+    /// Nothing, and the deadline has passed.
+    TimedOut,
 }
 
 #[cfg(test)]
@@ -203,6 +229,28 @@ mod tests {
         assert!(waits[0] > Duration::from_millis(10), "{waits:?}");
         assert_eq!(waits[1], Duration::ZERO);
         assert!(p.waited() >= Duration::from_millis(20));
+    }
+
+    #[test]
+    fn a_look_after_the_deadline_is_the_last() {
+        let mut p = Patience::new(Go::default(), Duration::ZERO);
+        let mut looks = Vec::new();
+        let mut look = |d: Duration| -> Result<Option<u8>, ()> {
+            looks.push(d);
+            Ok(None)
+        };
+        assert_eq!(p.poll(GO_POLL, &mut look), Ok(Polled::TimedOut));
+        assert_eq!(looks, [Duration::ZERO], "one look, not a wait");
+        let mut q = Patience::new(Go::default(), T);
+        assert_eq!(
+            q.poll(GO_POLL, |_| Ok::<_, ()>(None::<u8>)),
+            Ok(Polled::Nothing)
+        );
+        assert_eq!(
+            q.poll(GO_POLL, |_| Ok::<_, ()>(Some(3))),
+            Ok(Polled::Got(3))
+        );
+        assert!(q.has_heard());
     }
 
     #[test]

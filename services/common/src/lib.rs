@@ -9,7 +9,7 @@ mod go;
 mod priority;
 
 pub use endpoints::{Checked, Counted, Endpoints};
-pub use go::{Go, Patience, GO_POLL, HANDSHAKE_LIMIT};
+pub use go::{Go, Patience, Polled, GO_POLL, HANDSHAKE_LIMIT};
 pub use priority::{priority_for, set_realtime_priority, PRIORITY_RANGE};
 
 use flatflow_bus::BusError;

@@ -7,8 +7,8 @@ use flatflow_core::dynamics::Measured;
 use flatflow_core::estimator::{Estimator, EstimatorTuning};
 use flatflow_msgs::{self as msg, topics, Message, ServiceKind};
 use flatflow_service::{
-    flat_to_msg, wall_ns, Checked, Counted, Endpoints, Go, Patience, ServiceError, ServiceOptions,
-    END_POLL,
+    flat_to_msg, wall_ns, Checked, Counted, Endpoints, Go, Patience, Polled, ServiceError,
+    ServiceOptions, END_POLL,
 };
 
 /// What the estimator did.
@@ -74,12 +74,9 @@ impl<B: Bus> EstimatorService<B> {
                     return Ok(self.stats);
                 }
             }
-            match self.meas_sub.recv_timeout(END_POLL.min(patience.left()))? {
-                Some(m) => {
-                    patience.heard();
-                    self.process(&m)?;
-                }
-                None if patience.left().is_zero() => {
+            match patience.poll(END_POLL, |t| self.meas_sub.recv_timeout(t))? {
+                Polled::Got(m) => self.process(&m)?,
+                Polled::TimedOut => {
                     return Err(ServiceError::Timeout {
                         service: "estimator",
                         what: "measurement".into(),
@@ -87,7 +84,7 @@ impl<B: Bus> EstimatorService<B> {
                         waited: patience.waited(),
                     });
                 }
-                None => {}
+                Polled::Nothing => {}
             }
         }
     }

@@ -180,80 +180,141 @@ fn fraction(step: &Range<Instant>, at: Instant) -> f64 {
     (at.saturating_duration_since(step.start).as_secs_f64() / span).min(1.0)
 }
 
+/// What a real-time flight carries from one physics step to the next.
+struct Flight {
+    /// Wall-clock instant of simulated time 0, and simulated seconds per wall second.
+    start: Instant,
+    speed: f64,
+    cmds: Commands,
+    gaps: Gaps,
+    /// The way of the tick being flown, and how late its measurement was.
+    hops: Hops,
+    jitter: Duration,
+    /// The step being flown (wall-clock start, tick), integrated once its end has passed.
+    flying: Option<(Instant, u64)>,
+    /// Measurements flown so far.
+    index: u64,
+}
+
+impl Flight {
+    fn new(start: Instant, speed: f64) -> Self {
+        Self {
+            start,
+            speed,
+            cmds: Commands::default(),
+            gaps: Gaps::default(),
+            hops: Hops::default(),
+            jitter: Duration::ZERO,
+            flying: None,
+            index: 0,
+        }
+    }
+
+    /// The wall-clock instant of simulated time `stamp_ns`.
+    fn wall(&self, stamp_ns: u64) -> Instant {
+        self.start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / self.speed)
+    }
+}
+
 impl<B: Bus> Plant<B> {
     pub(crate) fn run_realtime(mut self, rt: Realtime) -> Result<PlantStats, ServiceError> {
-        let start = self.tick0(rt);
-        let wall =
-            |stamp_ns: u64| start + Duration::from_secs_f64(stamp_ns as f64 * 1e-9 / rt.speed);
-        let tick_ns = self.meas_ns * self.meas_per_tick;
+        let mut f = Flight::new(self.tick0(rt), rt.speed);
         if let Some(w) = self.wake.as_mut() {
-            w.announce(0, start);
+            w.announce(0, f.start);
         }
-        let step_ns = self.meas_ns / self.steps_per_meas;
-        let mut cmds = Commands::default();
-        let mut index = 0u64;
-        let mut gaps = Gaps::default();
-        // The step being flown (wall-clock start, tick), integrated once its end has passed.
-        let mut flying: Option<(Instant, u64)> = None;
-        let (mut hops, mut jitter) = (Hops::default(), Duration::ZERO);
         for tick in 0..self.n_ticks {
             for j in 0..self.meas_per_tick {
-                let stamp = index * self.meas_ns;
-                for s in 0..self.steps_per_meas {
-                    let boundary = wall(stamp + s * step_ns);
-                    let asked = Asked {
-                        tick,
-                        clock_out: (j, s) != (0, 0),
-                    };
-                    let late = self.receive_until(&mut cmds, boundary, asked)?;
-                    if let Some((from, t)) = flying {
-                        self.integrate(&mut cmds, from..boundary, t, rt, &mut hops);
-                    }
-                    flying = Some((boundary, tick));
-                    if s != 0 {
-                        continue;
-                    }
-                    if j != 0 {
-                        self.publish_sample(index)?;
-                        continue;
-                    }
-                    // Taken before publishing: a fast subscriber hears it at once.
-                    let done = std::mem::take(&mut hops);
-                    hops.measurement = wall_ns();
-                    self.publish_sample(index)?;
-                    self.clock_pub.publish(msg::Clock {
-                        header: SeqStamp::at(stamp),
-                        tick,
-                        phase: msg::PHASE_RUNNING,
-                    })?;
-                    if let Some(w) = self.wake.as_mut().filter(|_| tick + 1 < self.n_ticks) {
-                        w.announce(tick + 1, wall(stamp + tick_ns));
-                    }
-                    let done_jitter = std::mem::replace(&mut jitter, late);
-                    if tick > 0 {
-                        self.tick_done(tick - 1, &cmds, &done, done_jitter, rt, &mut gaps)?;
-                    }
-                }
-                index += 1;
+                self.fly_measurement(&mut f, tick, j, rt)?;
+                f.index += 1;
             }
         }
-        if let Some((from, t)) = flying {
-            let end = wall(index * self.meas_ns);
-            let asked = Asked {
-                tick: self.n_ticks,
-                clock_out: false,
-            };
-            self.receive_until(&mut cmds, end, asked)?;
-            self.integrate(&mut cmds, from..end, t, rt, &mut hops);
-            self.tick_done(t, &cmds, &hops, jitter, rt, &mut gaps)?;
-        }
+        self.land(&mut f, rt)?;
         // The plant's own account of its failsafe, whatever reached the logger (a cut link
         // loses /plant/realtime records too; the container fault drills read this line).
-        tracing::info!("real-time flight over: failsafe gaps (first-last tick): {gaps}");
+        tracing::info!(
+            "real-time flight over: failsafe gaps (first-last tick): {}",
+            f.gaps
+        );
         if let Some(w) = self.wake.take() {
             tracing::info!("{}", w.summary(self.n_ticks));
         }
-        self.finish(index)
+        self.finish(f.index)
+    }
+
+    /// The physics steps up to measurement `j` of tick `tick` and the next: each integrated
+    /// once the wall clock passed its end, the commands taken as they came meanwhile.
+    fn fly_measurement(
+        &mut self,
+        f: &mut Flight,
+        tick: u64,
+        j: u64,
+        rt: Realtime,
+    ) -> Result<(), ServiceError> {
+        let stamp = f.index * self.meas_ns;
+        let step_ns = self.meas_ns / self.steps_per_meas;
+        for s in 0..self.steps_per_meas {
+            let boundary = f.wall(stamp + s * step_ns);
+            let asked = Asked {
+                tick,
+                clock_out: (j, s) != (0, 0),
+            };
+            let late = self.receive_until(&mut f.cmds, boundary, asked)?;
+            if let Some((from, t)) = f.flying {
+                self.integrate(&mut f.cmds, from..boundary, t, rt, &mut f.hops);
+            }
+            f.flying = Some((boundary, tick));
+            match (j, s) {
+                (0, 0) => self.start_tick(f, tick, late, rt)?,
+                (_, 0) => self.publish_sample(f.index)?,
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    /// Tick `tick`'s measurement and clock, its successor announced to the spinners, and
+    /// the record of the tick before, whose last step was just integrated.
+    fn start_tick(
+        &mut self,
+        f: &mut Flight,
+        tick: u64,
+        late: Duration,
+        rt: Realtime,
+    ) -> Result<(), ServiceError> {
+        let stamp = f.index * self.meas_ns;
+        // Taken before publishing: a fast subscriber hears it at once.
+        let done = std::mem::take(&mut f.hops);
+        f.hops.measurement = wall_ns();
+        self.publish_sample(f.index)?;
+        self.clock_pub.publish(msg::Clock {
+            header: SeqStamp::at(stamp),
+            tick,
+            phase: msg::PHASE_RUNNING,
+        })?;
+        let next = f.wall(stamp + self.meas_ns * self.meas_per_tick);
+        if let Some(w) = self.wake.as_mut().filter(|_| tick + 1 < self.n_ticks) {
+            w.announce(tick + 1, next);
+        }
+        let done_jitter = std::mem::replace(&mut f.jitter, late);
+        if tick > 0 {
+            self.tick_done(tick - 1, &f.cmds, &done, done_jitter, rt, &mut f.gaps)?;
+        }
+        Ok(())
+    }
+
+    /// The last step, to the end of the last tick, and that tick's record.
+    fn land(&mut self, f: &mut Flight, rt: Realtime) -> Result<(), ServiceError> {
+        let Some((from, t)) = f.flying else {
+            return Ok(());
+        };
+        let end = f.wall(f.index * self.meas_ns);
+        let asked = Asked {
+            tick: self.n_ticks,
+            clock_out: false,
+        };
+        self.receive_until(&mut f.cmds, end, asked)?;
+        self.integrate(&mut f.cmds, from..end, t, rt, &mut f.hops);
+        self.tick_done(t, &f.cmds, &f.hops, f.jitter, rt, &mut f.gaps)
     }
 
     /// When tick 0 is flown: one control period (simulated) from now, the run's start (just

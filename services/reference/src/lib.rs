@@ -11,8 +11,8 @@ use flatflow_core::config::RunConfig;
 use flatflow_core::trajectory::Trajectory;
 use flatflow_msgs::{self as msg, topics, SeqStamp, ServiceKind, MAX_REF_POINTS};
 use flatflow_service::{
-    ref_to_msg, tick_ns, Checked, Counted, Endpoints, Go, Patience, ServiceError, ServiceOptions,
-    END_POLL, GO_POLL,
+    ref_to_msg, tick_ns, Checked, Counted, Endpoints, Go, Patience, Polled, ServiceError,
+    ServiceOptions, END_POLL, GO_POLL,
 };
 
 /// The reference service, endpoints created.
@@ -128,13 +128,10 @@ impl<B: Bus> ReferenceService<B> {
                 self.publish_first()?;
                 break;
             }
-            let left = patience.left();
-            if let Some(c) = self.clock_sub.recv_timeout(left.min(GO_POLL))? {
-                patience.heard();
-                return Ok(Some(c));
-            }
-            if left.is_zero() {
-                return Ok(None);
+            match patience.poll(GO_POLL, |t| self.clock_sub.recv_timeout(t))? {
+                Polled::Got(c) => return Ok(Some(c)),
+                Polled::TimedOut => return Ok(None),
+                Polled::Nothing => {}
             }
         }
         let clock_sub = &mut self.clock_sub;

@@ -11,7 +11,7 @@ use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_core::config::ShaperKind;
 use flatflow_msgs::{self as msg, topics, ServiceKind};
 use flatflow_service::{
-    Checked, Counted, Endpoints, Go, Patience, ServiceError, ServiceOptions, END_POLL,
+    Checked, Counted, Endpoints, Go, Patience, Polled, ServiceError, ServiceOptions, END_POLL,
 };
 use std::path::{Path, PathBuf};
 
@@ -157,8 +157,10 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
                 self.endpoints.report(stamp)?;
                 return Ok(n);
             }
-            let Some(raw) = self.raw_sub.recv_timeout(END_POLL.min(patience.left()))? else {
-                if patience.left().is_zero() {
+            let raw = match patience.poll(END_POLL, |t| self.raw_sub.recv_timeout(t))? {
+                Polled::Got(raw) => raw,
+                Polled::Nothing => continue,
+                Polled::TimedOut => {
                     return Err(ServiceError::Timeout {
                         service: "shaper",
                         what: "raw reference".into(),
@@ -166,9 +168,7 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
                         waited: patience.waited(),
                     });
                 }
-                continue;
             };
-            patience.heard();
             next_tick = raw.tick + 1;
             let shaped = self.shaper.shape(&raw);
             self.out_pub.publish(shaped)?;
