@@ -292,16 +292,16 @@ fn supervise(children: &mut [Running], interrupted: &AtomicBool, timeout: Durati
         if all_done {
             return Ok(());
         }
-        if let Some(t) = plant_done {
-            if t.elapsed() > timeout + Duration::from_secs(5) {
-                let mut left = Vec::new();
-                for r in children.iter_mut() {
-                    if matches!(r.child.try_wait(), Ok(None)) {
-                        left.push(r.kind.name());
-                    }
+        let limit = timeout + Duration::from_secs(5);
+        if plant_done.is_some_and(|t| t.elapsed() > limit) {
+            // What the ones still running said last: why they wait is the question.
+            let mut left = String::new();
+            for r in children.iter_mut() {
+                if matches!(r.child.try_wait(), Ok(None)) {
+                    left += &format!("\n  {}{}", r.kind.name(), stderr_tail(&r.stderr));
                 }
-                bail!("the plant finished but {left:?} did not end within {timeout:?}");
             }
+            bail!("the plant finished but these did not end within {limit:?}:{left}");
         }
         std::thread::sleep(SUPERVISE_PERIOD);
     }
