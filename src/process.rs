@@ -139,6 +139,7 @@ fn logger<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBoo
     ready(ServiceKind::Logger);
     let outcome = service.run(&services::reporting(), stop)?;
     greeter.stop();
+    tracing::info!("greeter stopped; closing the bus");
     if !outcome.complete() {
         bail!(
             "bag {} is incomplete: silent services {:?}, missing messages {:?}",

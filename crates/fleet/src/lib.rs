@@ -208,7 +208,12 @@ fn start(
     })
 }
 
-/// Keeps a vehicle's newest status line in `live[slot]`; returns the last 5 other lines.
+/// Lines of a failed vehicle's stderr quoted in its error: enough for the launcher's
+/// account of a stuck service (a header, then each service's own last 8 lines).
+const TAIL_LINES: usize = 24;
+
+/// Keeps a vehicle's newest status line in `live[slot]`; returns the last [`TAIL_LINES`]
+/// other lines.
 fn read_stderr(
     stderr: impl std::io::Read,
     live: &Mutex<Vec<Option<serde_json::Value>>>,
@@ -229,7 +234,7 @@ fn read_stderr(
             Some(v) => live.lock().unwrap_or_else(|e| e.into_inner())[slot] = Some(v),
             None => {
                 tail.push_back(line);
-                if tail.len() > 5 {
+                if tail.len() > TAIL_LINES {
                     tail.pop_front();
                 }
             }
@@ -332,6 +337,10 @@ mod tests {
         let live = live.into_inner().unwrap();
         assert_eq!(live[0], None);
         assert_eq!(live[1].as_ref().unwrap()["tick"], 4);
+        let long: String = (0..40).map(|n| format!("line {n}\n")).collect();
+        let tail = read_stderr(long.as_bytes(), &Mutex::new(vec![None]), 0);
+        assert_eq!(tail.len(), TAIL_LINES);
+        assert_eq!(tail.last().map(String::as_str), Some("line 39"));
     }
 
     #[test]

@@ -131,7 +131,10 @@ impl<B: Bus> LoggerService<B> {
                     }
                     last_message = Instant::now();
                 }
-                None if stopping => return self.finish(expected),
+                None if stopping => {
+                    tracing::info!("told to stop and the queue is drained");
+                    return self.finish(expected);
+                }
                 None => {}
             }
             began = began || self.recorder.stats().recorded_total() > 0;
@@ -147,10 +150,12 @@ impl<B: Bus> LoggerService<B> {
                 return self.finish(expected);
             }
             let all_reported = expected.iter().all(|s| self.reports.contains_key(*s));
-            if all_reported
-                && (self.outcome_so_far(expected).complete()
-                    || last_message.elapsed() >= SHORTFALL_WAIT)
-            {
+            if all_reported && self.outcome_so_far(expected).complete() {
+                tracing::info!("every service reported and all of it is recorded");
+                return self.finish(expected);
+            }
+            if all_reported && last_message.elapsed() >= SHORTFALL_WAIT {
+                tracing::info!("every service reported; nothing more for {SHORTFALL_WAIT:?}");
                 return self.finish(expected);
             }
         }
@@ -195,7 +200,14 @@ impl<B: Bus> LoggerService<B> {
         for s in &outcome.shortfalls {
             tracing::warn!(topic = %s.topic, reported = s.reported, recorded = s.recorded, "messages missing from the bag");
         }
+        let started = Instant::now();
         outcome.stats = self.recorder.finish()?;
+        // Said at info: when a logger outlives its plant, this tells whether the bag got done.
+        tracing::info!(
+            recorded = outcome.stats.recorded_total(),
+            took_ms = started.elapsed().as_millis() as u64,
+            "bag finished"
+        );
         Ok(outcome)
     }
 }
