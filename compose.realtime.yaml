@@ -6,7 +6,7 @@
 #
 # Every service container of the flight (not the live viewer) gets FLATFLOW_RT_PRIORITY (default 50) and ranks itself from it as
 # `flatflow service --rt-priority` does (plant, estimator, controller P; reference, shaper
-# P - 1; the logger the default policy); the router, which forwards every hop of the path
+# P - 1; the logger 1, or the default policy if P < 3); the router, which forwards every hop of the path
 # over zenoh, takes P. What a container needs for that:
 #   cap_add SYS_NICE   sched_setscheduler(SCHED_FIFO) in a container that is not privileged;
 #   cpu_rt_runtime     on kernels with RT group scheduling (cgroup v1, as Docker's default
@@ -32,8 +32,5 @@ services:
   shaper: *realtime
   controller: *realtime
   plant: *realtime
-  # The logger listens only: the default policy (logged at info), no budget needed.
-  logger:
-    environment:
-      FLATFLOW_REALTIME: "true"
-      FLATFLOW_RT_PRIORITY: ${FLATFLOW_RT_PRIORITY:-50}
+  # The logger listens only: rank 1, below every publisher, above the default policy.
+  logger: *realtime

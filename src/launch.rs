@@ -44,6 +44,9 @@ pub struct LaunchOptions {
     pub ready_timeout: Duration,
     /// The `flatflow` binary to start the services with (default: this executable).
     pub exe: Option<PathBuf>,
+    /// Where each service's stderr is kept (`<service>.stderr`); default: the run's
+    /// temporary directory, removed when the run ends.
+    pub logs: Option<PathBuf>,
 }
 
 struct Running {
@@ -98,6 +101,8 @@ pub fn run_processes_watched(
         std::fs::create_dir_all(parent)
             .with_context(|| format!("creating {}", parent.display()))?;
     }
+    let logs = o.logs.as_deref().unwrap_or(dir.path());
+    std::fs::create_dir_all(logs).with_context(|| format!("creating {}", logs.display()))?;
     let namespace = o.namespace.clone().unwrap_or_else(unique_namespace);
     let port = free_port()?;
     let exe = match &o.exe {
@@ -107,20 +112,18 @@ pub fn run_processes_watched(
     let started = Instant::now();
     let mut children: Vec<Running> = Vec::new();
     let result = (|| {
-        // On zenoh the logger first: it listens, the others connect to it. Then (on
-        // iceoryx2, everyone at once) the rest in parallel: the plant's handshake holds the
-        // first tick until every service hears every other, the logger included.
-        let split = if o.transport == Transport::Zenoh {
-            1
-        } else {
-            0
-        };
-        let (first, rest) = ServiceKind::ALL.split_at(split);
+        // On iceoryx2 everyone at once: the plant's handshake holds the first tick until
+        // every service hears every other. On zenoh the logger first (it listens, the others
+        // connect to it), then the others one at a time, each once the one before is READY:
+        // sessions joining the mesh together left now and then a link of the logger's that
+        // never carried hellos (fleets of 8 and more; BENCHMARKS.md, Fleets).
+        let zenoh = o.transport == Transport::Zenoh;
+        let (first, rest) = ServiceKind::ALL.split_at(usize::from(zenoh));
         let mut group = |kinds: &[ServiceKind]| -> Result<()> {
             let start = children.len();
             for &kind in kinds {
                 let args = child_args(kind, &config, bag, o, &namespace, port);
-                children.push(spawn(&exe, kind, &args, dir.path())?);
+                children.push(spawn(&exe, kind, &args, logs)?);
             }
             for child in &mut children[start..] {
                 wait_ready(child, o.ready_timeout, &interrupted)?;
@@ -131,9 +134,12 @@ pub fn run_processes_watched(
         attach(&FlightBus {
             transport: o.transport,
             namespace: namespace.clone(),
-            zenoh_endpoint: (o.transport == Transport::Zenoh).then(|| logger_endpoint(port)),
+            zenoh_endpoint: zenoh.then(|| logger_endpoint(port)),
         })?;
-        group(rest)?;
+        match zenoh {
+            true => rest.chunks(1).try_for_each(&mut group)?,
+            false => group(rest)?,
+        }
         supervise(&mut children, &interrupted, o.service.timeout)
     })();
     stop_all(&mut children);

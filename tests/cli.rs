@@ -193,6 +193,21 @@ fn physics_hz_sets_the_vehicles_step_in_the_run_file() {
 /// `flatflow config` takes what the run file holds, and refuses what only a flight uses
 /// rather than drop it unseen.
 #[test]
+fn logs_are_refused_in_process() {
+    let out = flatflow()
+        .args(["run", "--transport", "inproc", "--logs", "unused-logs"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "accepted: {err}");
+    assert!(
+        err.contains("--logs needs the services as processes"),
+        "{err}"
+    );
+    assert!(!std::path::Path::new("unused-logs").exists());
+}
+
+#[test]
 fn config_refuses_options_of_the_flight_only() {
     for extra in [["--realtime"], ["--json"]] {
         let out = flatflow().arg("config").args(extra).output().unwrap();

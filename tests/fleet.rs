@@ -52,6 +52,10 @@ fn every_vehicle_of_a_fleet_flies_its_own_pipeline() {
         for i in 1..=3 {
             let bag = out.join(format!("vehicle-{i}.mcap"));
             assert_same_bags(&inproc, &bag, &format!("{transport} vehicle {i}"));
+            for service in flatflow_msgs::ServiceKind::ALL {
+                let log = out.join(format!("vehicle-{i}-logs/{}.stderr", service.name()));
+                assert!(log.is_file(), "{transport}: {} is missing", log.display());
+            }
         }
     }
 }

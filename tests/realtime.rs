@@ -208,7 +208,7 @@ fn children_of(pid: u32) -> Vec<(u32, u32, u32)> {
 }
 
 #[test]
-fn rt_priority_ranks_the_control_path_first_then_the_next_ticks_work_and_not_the_logger() {
+fn rt_priority_ranks_the_control_path_first_then_the_next_ticks_work_then_the_logger() {
     let dir = tmp();
     let bag = bag_in(&dir, "fifo.mcap");
     let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))
@@ -237,7 +237,7 @@ fn rt_priority_ranks_the_control_path_first_then_the_next_ticks_work_and_not_the
     // show theirs, or the flight is over; the last look is what is judged.
     // The ranks of `flatflow_service::priority_for` for P = 7, written out.
     let wanted = |service: &str| match service {
-        "logger" => (SCHED_OTHER, 0),
+        "logger" => (SCHED_FIFO, 1),
         "reference" | "shaper" => (SCHED_FIFO, 6),
         _ => (SCHED_FIFO, 7),
     };

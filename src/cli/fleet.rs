@@ -11,14 +11,15 @@ use std::path::PathBuf;
 pub struct FleetArgs {
     /// Vehicles, each its own pipeline in its own namespace.
     pub vehicles: usize,
-    /// Where the bags go (vehicle-<i>.mcap).
+    /// Where the bags go (vehicle-<i>.mcap, with vehicle-<i>-report/ and the services'
+    /// stderr in vehicle-<i>-logs/).
     #[arg(long, default_value = "bags/fleet")]
     pub out: PathBuf,
     /// Print the report as JSON (and no live status line).
     #[arg(long)]
     pub json: bool,
     /// Arguments of `flatflow run` for every vehicle, after `--` (e.g. `-- --realtime
-    /// --transport iceoryx2 --trajectory 1`); not --bag, --report, --json.
+    /// --transport iceoryx2 --trajectory 1`); not --bag, --report, --logs, --json.
     #[arg(last = true)]
     pub run: Vec<String>,
 }

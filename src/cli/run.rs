@@ -1,7 +1,7 @@
 //! `flatflow run`.
 
 use super::service::{TimingArgs, TransportArg};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use flatflow::launch::{run_processes_watched, FlightBus, LaunchOptions};
 use flatflow::pipeline::run_inproc_watched;
@@ -209,6 +209,10 @@ pub struct RunArgs {
     /// even with --json (what `flatflow fleet` reads from its vehicles).
     #[arg(long, hide = true)]
     pub status_json: bool,
+    /// Keep every service's stderr in this directory, as <service>.stderr (separate
+    /// processes only; by default it goes with the run's temporary directory).
+    #[arg(long)]
+    pub logs: Option<PathBuf>,
     #[command(flatten)]
     pub timing: TimingArgs,
 }
@@ -267,7 +271,7 @@ pub fn main(a: RunArgs) -> Result<()> {
         status_json: a.status_json && a.timing.realtime,
         run: Some(flatflow::services::run_facts(&cfg)?),
     };
-    let wall_s = fly_watched(&cfg, &bag, a.transport, &a.timing, &live)?;
+    let wall_s = fly_watched(&cfg, &bag, a.transport, &a.timing, &live, a.logs.as_deref())?;
     let analysis = analyze_bag(&bag, &AnalyzeOptions::default()).context("analyzing the bag")?;
     let m = &analysis.metrics;
     let summary = Flight {
@@ -300,17 +304,21 @@ pub fn fly(
     transport: TransportArg,
     timing: &TimingArgs,
 ) -> Result<f64> {
-    fly_watched(cfg, bag, transport, timing, &Live::default())
+    fly_watched(cfg, bag, transport, timing, &Live::default(), None)
 }
 
-/// [`fly`] with `live` watching.
+/// [`fly`] with `live` watching, keeping the services' stderr in `logs` if given.
 pub fn fly_watched(
     cfg: &RunConfig,
     bag: &Path,
     transport: TransportArg,
     timing: &TimingArgs,
     live: &Live,
+    logs: Option<&Path>,
 ) -> Result<f64> {
+    if transport == TransportArg::Inproc && logs.is_some() {
+        bail!("--logs needs the services as processes (iceoryx2 or zenoh): inproc runs them as threads of this process, which logs to its own stderr");
+    }
     let interrupted = super::interrupt_flag()?;
     let options = timing.options()?;
     if transport == TransportArg::Zenoh && live.wanted() {
@@ -338,6 +346,7 @@ pub fn fly_watched(
         namespace: None,
         ready_timeout: Duration::from_secs(30),
         exe: None,
+        logs: logs.map(Path::to_path_buf),
     };
     let attach = |bus: &FlightBus| -> Result<()> {
         if let Some(w) = watch.take() {

@@ -117,7 +117,8 @@ pub struct TimingArgs {
     pub max_command_age: u32,
     /// Real time: the control path's SCHED_FIFO priority (1-99; needs root or CAP_SYS_NICE).
     /// Each service takes its rank from it: plant, estimator and controller P, reference and
-    /// shaper P - 1, the logger none (default policy); in one process (inproc) all threads P.
+    /// shaper P - 1, the logger 1 (none, the default policy, if P < 3); in one process
+    /// (inproc) all threads P.
     #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
           value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,

@@ -3,7 +3,7 @@
 //! and the flight complete with no failsafe tick, the plant keeping the CPUs awake around
 //! each tick (`FLATFLOW_KEEP_AWAKE_US`).
 
-use super::common::{awake_summary, sched_of, SCHED_FIFO, SCHED_OTHER};
+use super::common::{awake_summary, sched_of, SCHED_FIFO};
 use super::project::{engine, skip, Project};
 use flatflow_bag::Bag;
 use flatflow_msgs::{topics, RealtimeDiag};
@@ -103,7 +103,7 @@ fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
     let wanted = BTreeMap::from([
         ("controller".to_string(), (SCHED_FIFO, 7)),
         ("estimator".to_string(), (SCHED_FIFO, 7)),
-        ("logger".to_string(), (SCHED_OTHER, 0)),
+        ("logger".to_string(), (SCHED_FIFO, 1)),
         ("plant".to_string(), (SCHED_FIFO, 7)),
         ("reference".to_string(), (SCHED_FIFO, 6)),
         ("router".to_string(), (SCHED_FIFO, 7)),

@@ -34,7 +34,8 @@
 //! - Real-time mode ([`IceoryxOptions::drop_when_full`]): a full queue drops the new message
 //!   for that subscriber only, immediately and without an error, counted per publisher
 //!   ([`IceoryxBus::dropped`]): a crashed or stalled consumer must not stall the wall-clock
-//!   plant, and a late message is worth nothing there.
+//!   plant, and a late message is worth nothing there. The end-of-run report
+//!   (`flatflow_msgs::topics::NEVER_DROPPED`) blocks as in lock-step all the same.
 //! - Limits per topic: [`MAX_PUBLISHERS`] publishers, [`MAX_SUBSCRIBERS`] subscribers.
 //!
 //! # Waiting

@@ -3,7 +3,7 @@
 use crate::raw::{check_finite, raw_port, ReceiveCdr};
 use crate::{backend_err, IceoryxBus, Ipc, QUEUE_DEPTH};
 use flatflow_bus::{BusError, Publisher, RawSample, RawSubscriber, Subscriber};
-use flatflow_msgs::{Message, MsgError, Topic};
+use flatflow_msgs::{topics, Message, MsgError, Topic};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as Iox2Publisher;
@@ -41,13 +41,13 @@ pub struct IceoryxRaw {
 }
 
 /// The sending port of `topic`: blocks on a full queue up to the bus's `block_timeout`, or
-/// drops for that subscriber at once with `drop_when_full`.
+/// drops for that subscriber at once with `drop_when_full` (but for `NEVER_DROPPED` topics).
 fn send_port<M: Message>(
     bus: &IceoryxBus,
     topic: &str,
 ) -> Result<Iox2Publisher<Ipc, M, ()>, BusError> {
     let timeout = bus.options().block_timeout;
-    let drop_now = bus.options().drop_when_full;
+    let drop_now = bus.options().drop_when_full && !topics::NEVER_DROPPED.contains(&topic);
     let dropped = bus.drop_counter();
     let give_up = move |info: &BackpressureInfo| {
         if drop_now {

@@ -18,7 +18,8 @@
 //!   dropping the message. In real time ([`ZenohOptions::drop_when_congested`]) they use
 //!   `CongestionControl::Drop`: a peer that cannot take a message (cut off, stalled) loses
 //!   it instead of stalling the publisher, and a router drops it instead of blocking its
-//!   forwarding for everyone.
+//!   forwarding for everyone; except on `flatflow_msgs::topics::NEVER_DROPPED` (the
+//!   end-of-run report), which blocks as in lock-step.
 //! - Every typed subscriber has a FIFO handler of [`QUEUE_DEPTH`] = 256 samples (the raw
 //!   subscriber one such queue for all its topics). A full queue blocks the zenoh thread
 //!   delivering into it: for a publisher in the same session that is the publisher's own
@@ -52,7 +53,7 @@ pub use options::{run_on_one_thread, Mode, ZenohOptions, ZenohTls};
 pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
 
 use flatflow_bus::{Bus, BusError};
-use flatflow_msgs::{Message, Topic};
+use flatflow_msgs::{topics, Message, Topic};
 use std::sync::Arc;
 use zenoh::{Session, Wait};
 
@@ -169,12 +170,11 @@ impl Bus for ZenohBus {
     }
 
     fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Self::Pub<M>, BusError> {
-        ZenohPublisher::new(
-            &self.session,
-            self.key_expr(topic.name),
-            topic,
-            self.congestion,
-        )
+        let congestion = match topics::NEVER_DROPPED.contains(&topic.name) {
+            true => zenoh::qos::CongestionControl::Block,
+            false => self.congestion,
+        };
+        ZenohPublisher::new(&self.session, self.key_expr(topic.name), topic, congestion)
     }
 
     fn subscriber<M: Message>(&self, topic: Topic<M>) -> Result<Self::Sub<M>, BusError> {

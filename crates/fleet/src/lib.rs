@@ -69,9 +69,11 @@ pub struct FleetOptions {
     pub exe: PathBuf,
     /// Vehicles, at least 1.
     pub vehicles: usize,
-    /// Arguments of `flatflow run` for every vehicle (not `--bag`, `--report`, `--json`).
+    /// Arguments of `flatflow run` for every vehicle (not `--bag`, `--report`, `--logs`,
+    /// `--json`).
     pub run_args: Vec<String>,
-    /// Where the bags go: `vehicle-<i>.mcap` (and `vehicle-<i>-report/`).
+    /// Where the bags go: `vehicle-<i>.mcap` (and `vehicle-<i>-report/`, and the services'
+    /// stderr in `vehicle-<i>-logs/`).
     pub out_dir: PathBuf,
 }
 
@@ -108,7 +110,7 @@ pub struct FleetReport {
 }
 
 /// Arguments the fleet sets per vehicle.
-const RESERVED: [&str; 4] = ["--bag", "--report", "--json", STATUS_FLAG];
+const RESERVED: [&str; 5] = ["--bag", "--report", "--logs", "--json", STATUS_FLAG];
 
 /// What every vehicle's `flatflow run` is given: in real time it then prints its live
 /// status, as lines [`STATUS_PREFIX`] + JSON on stderr.
@@ -188,6 +190,8 @@ fn start(
         .arg(&bag)
         .arg("--report")
         .arg(o.out_dir.join(format!("vehicle-{i}-report")))
+        .arg("--logs")
+        .arg(o.out_dir.join(format!("vehicle-{i}-logs")))
         .arg("--json")
         .arg(STATUS_FLAG)
         .stdout(Stdio::piped())

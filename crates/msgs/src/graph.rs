@@ -67,6 +67,11 @@ pub mod topics {
     /// Start-up handshake (not recorded).
     pub const HELLO: Topic<Hello> = Topic::new("/system/hello");
 
+    /// Topics a real-time publisher blocks for on a full queue, as in lock-step, instead of
+    /// dropping: the end-of-run report, sent once after the flight, is what the logger
+    /// checks the bag against; losing it fails the run however good the flight was.
+    pub const NEVER_DROPPED: [&str; 1] = [REPORT.name];
+
     /// Topics whose content depends on the wall clock; determinism checks skip them.
     pub const WALL_CLOCK_TOPICS: [&str; 2] = [TIMING.name, REALTIME.name];
 

@@ -35,15 +35,18 @@ pub fn set_realtime_priority(priority: u8) -> Result<(), ServiceError> {
 
 /// The priority a service of `kind` takes when the flight's control path runs at `priority`:
 /// the path ([`graph::on_control_path`]) takes it, the other publishers one less (equal FIFO
-/// priorities never preempt each other), a service that only listens none (the default
+/// priorities never preempt each other), a service that only listens (the logger) the
+/// lowest, 1, if that is below the publishers' (P of 3 or more), else none (the default
 /// policy). Why: ARCHITECTURE.md, Scheduling.
 pub fn priority_for(kind: ServiceKind, priority: u8) -> Option<u8> {
+    let lowest = *PRIORITY_RANGE.start();
+    let publishers = priority.saturating_sub(1).max(lowest);
     if graph::on_control_path(kind) {
         Some(priority)
     } else if kind.spec().produces.is_empty() {
-        None
+        (publishers > lowest).then_some(lowest)
     } else {
-        Some(priority.saturating_sub(1).max(*PRIORITY_RANGE.start()))
+        Some(publishers)
     }
 }
 
@@ -62,13 +65,13 @@ mod tests {
     }
 
     #[test]
-    fn the_path_ranks_above_the_next_ticks_work_and_the_logger_gets_none() {
+    fn the_path_ranks_above_the_next_ticks_work_and_the_logger_below_all() {
         let given: Vec<_> = ServiceKind::ALL
             .into_iter()
             .map(|k| (k.name(), priority_for(k, 50)))
             .collect();
         let want = [
-            ("logger", None),
+            ("logger", Some(1)),
             ("estimator", Some(50)),
             ("reference", Some(49)),
             ("shaper", Some(49)),
@@ -81,6 +84,10 @@ mod tests {
             Some(1),
             "never below 1"
         );
+        // No rank below the reference's and the shaper's: the logger keeps the default policy.
+        assert_eq!(priority_for(ServiceKind::Logger, 3), Some(1));
+        assert_eq!(priority_for(ServiceKind::Logger, 2), None);
+        assert_eq!(priority_for(ServiceKind::Logger, 1), None);
     }
 
     #[test]
