@@ -1,8 +1,8 @@
 //! The launcher: every service as a child process of `flatflow run --transport ...`.
 //!
 //! It writes the run configuration to a file every child reads and starts the services in the
-//! registry's order (on zenoh the logger first, which the others connect to, then the rest at
-//! once; on iceoryx2 all at once), waiting for each group's `READY`s; the plant holds its
+//! registry's order (on zenoh the logger first, which the others connect to, then the rest
+//! one at a time; on iceoryx2 all at once), waiting for each group's `READY`s; the plant holds its
 //! first tick until the start-up handshake says everyone hears everyone. It forwards Ctrl-C / SIGTERM to the children, reports which
 //! child failed and why (its exit status and the end of its stderr), and ends every child it
 //! started, whatever happens.

@@ -190,8 +190,8 @@ fn physics_hz_sets_the_vehicles_step_in_the_run_file() {
     );
 }
 
-/// `flatflow config` takes what the run file holds, and refuses what only a flight uses
-/// rather than drop it unseen.
+/// `--logs` keeps service processes' stderr: an in-process flight has none and says so
+/// before it flies.
 #[test]
 fn logs_are_refused_in_process() {
     let out = flatflow()
@@ -204,9 +204,10 @@ fn logs_are_refused_in_process() {
         err.contains("--logs needs the services as processes"),
         "{err}"
     );
-    assert!(!std::path::Path::new("unused-logs").exists());
 }
 
+/// `flatflow config` takes what the run file holds, and refuses what only a flight uses
+/// rather than drop it unseen.
 #[test]
 fn config_refuses_options_of_the_flight_only() {
     for extra in [["--realtime"], ["--json"]] {

@@ -13,8 +13,9 @@ use flatflow_service::ServiceOptions;
 #[test]
 fn every_vehicle_of_a_fleet_flies_its_own_pipeline() {
     let dir = tmp();
-    let out = dir.path().join("fleet");
     for transport in ["iceoryx2", "zenoh"] {
+        // One directory per transport: the second must not pass on the first's logs.
+        let out = dir.path().join(format!("fleet-{transport}"));
         let report = run_ok(
             env!("CARGO_BIN_EXE_flatflow"),
             &[

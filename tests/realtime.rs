@@ -2,7 +2,7 @@
 //! killed mid-flight; the plant must hold hover (failsafe) while commands are missing, record
 //! the gap, and hand control back to a restarted controller. A stand-in controller that answers
 //! after a known delay shows when a command is applied. `--rt-priority P` puts the control
-//! path under SCHED_FIFO at P, the reference and the shaper at P - 1, and not the logger;
+//! path under SCHED_FIFO at P, the reference and the shaper at P - 1, the logger at 1;
 //! `--keep-awake-us` keeps the CPUs awake around each tick only.
 
 mod common;

@@ -148,7 +148,7 @@ impl TimingArgs {
                 flatflow_service::set_realtime_priority(p)?;
                 tracing::info!("SCHED_FIFO priority {p} (the control path's: {path})");
             }
-            None => tracing::info!("default policy: not on the control path nor ahead of it"),
+            None => tracing::info!("default policy: no rank below the publishers' at P = {path}"),
         }
         Ok(())
     }

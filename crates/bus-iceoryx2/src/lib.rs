@@ -118,7 +118,8 @@ pub struct IceoryxOptions {
     /// it; default 5 s.
     pub block_timeout: Duration,
     /// Real-time mode: a full queue drops the new message for that subscriber at once,
-    /// without blocking and without an error (default false: lock-step never loses one).
+    /// without blocking and without an error, but for `flatflow_msgs::topics::NEVER_DROPPED`
+    /// (default false: lock-step never loses one).
     pub drop_when_full: bool,
 }
 

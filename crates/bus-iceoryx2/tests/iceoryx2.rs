@@ -4,7 +4,7 @@
 use flatflow_bus::conformance::unique_namespace as namespace;
 use flatflow_bus::{Bus, Publisher, RawSubscriber, Subscriber};
 use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions, QUEUE_DEPTH};
-use flatflow_msgs::{decode, topics, Command, ReferenceWindow};
+use flatflow_msgs::{decode, topics, Command, ReferenceWindow, Report};
 use iceoryx2::prelude::*;
 use std::time::Duration;
 
@@ -129,6 +129,30 @@ fn full_queue_blocks_then_fails_after_the_block_timeout() {
         (depth + 1, depth + 1),
         "the gap shows in seq"
     );
+}
+
+/// Real-time mode spares the end-of-run report (`topics::NEVER_DROPPED`): past a stalled
+/// subscriber's queue it blocks as in lock-step and, after the block timeout, fails loudly
+/// instead of vanishing.
+#[test]
+fn drop_when_full_still_blocks_for_the_report() {
+    let options = IceoryxOptions {
+        namespace: namespace(),
+        block_timeout: Duration::from_millis(200),
+        drop_when_full: true,
+    };
+    let bus = IceoryxBus::with_options(options).unwrap();
+    let mut publ = bus.publisher(topics::REPORT).unwrap();
+    let _stalled = bus.subscriber(topics::REPORT).unwrap();
+    for _ in 0..QUEUE_DEPTH {
+        publ.publish(Report::new("plant", 0, &[], &[])).unwrap();
+    }
+    let past = publ.publish(Report::new("plant", 0, &[], &[]));
+    assert!(
+        past.is_err(),
+        "the report past a full queue was dropped silently"
+    );
+    assert_eq!(bus.dropped(), 0, "nothing counted as dropped");
 }
 
 /// Real-time mode: a subscriber that stopped reading costs its publisher nothing: past its

@@ -170,10 +170,7 @@ impl Bus for ZenohBus {
     }
 
     fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Self::Pub<M>, BusError> {
-        let congestion = match topics::NEVER_DROPPED.contains(&topic.name) {
-            true => zenoh::qos::CongestionControl::Block,
-            false => self.congestion,
-        };
+        let congestion = congestion_for(topic.name, self.congestion);
         ZenohPublisher::new(&self.session, self.key_expr(topic.name), topic, congestion)
     }
 
@@ -187,9 +184,28 @@ impl Bus for ZenohBus {
     }
 }
 
+/// A publisher's congestion control: the bus's, but Block for the topics never dropped.
+fn congestion_for(
+    topic: &str,
+    bus: zenoh::qos::CongestionControl,
+) -> zenoh::qos::CongestionControl {
+    match topics::NEVER_DROPPED.contains(&topic) {
+        true => zenoh::qos::CongestionControl::Block,
+        false => bus,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use zenoh::qos::CongestionControl::{Block, Drop};
+
+    #[test]
+    fn real_time_drops_all_but_the_report() {
+        assert_eq!(congestion_for(topics::COMMAND.name, Drop), Drop);
+        assert_eq!(congestion_for(topics::REPORT.name, Drop), Block);
+        assert_eq!(congestion_for(topics::COMMAND.name, Block), Block);
+    }
 
     #[test]
     fn namespaces_must_be_plain_key_expressions() {

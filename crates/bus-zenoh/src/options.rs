@@ -94,7 +94,8 @@ pub struct ZenohOptions {
     /// zenoh's `access_control` block (a router's; `flatflow_secure::policy`). Default none.
     pub access_control: Option<serde_json::Value>,
     /// Real time: publishers drop a message a congested link cannot take instead of
-    /// blocking (`CongestionControl::Drop`); default false (lock-step: nothing is lost).
+    /// blocking (`CongestionControl::Drop`), but for `flatflow_msgs::topics::NEVER_DROPPED`;
+    /// default false (lock-step: nothing is lost).
     pub drop_when_congested: bool,
 }
 

@@ -190,8 +190,7 @@ fn start(
         .arg(&bag)
         .arg("--report")
         .arg(o.out_dir.join(format!("vehicle-{i}-report")))
-        .arg("--logs")
-        .arg(o.out_dir.join(format!("vehicle-{i}-logs")))
+        .args(logs_args(&o.run_args, &o.out_dir, i))
         .arg("--json")
         .arg(STATUS_FLAG)
         .stdout(Stdio::piped())
@@ -212,9 +211,26 @@ fn start(
     })
 }
 
-/// Lines of a failed vehicle's stderr quoted in its error: enough for the launcher's
-/// account of a stuck service (a header, then each service's own last 8 lines).
+/// Lines of a failed vehicle's stderr quoted in its error: the launcher's account of up to
+/// two stuck services (a header, then per service its name and its last 8 lines), or more
+/// of whatever else it said last.
 const TAIL_LINES: usize = 24;
+
+/// `--logs DIR/vehicle-<i>-logs` for a vehicle whose services are processes; none for
+/// `--transport inproc` (threads of one process, which `flatflow run` refuses `--logs` for).
+fn logs_args(run_args: &[String], dir: &Path, i: usize) -> Vec<std::ffi::OsString> {
+    let inproc = run_args
+        .windows(2)
+        .any(|w| w[0] == "--transport" && w[1] == "inproc")
+        || run_args.iter().any(|a| a == "--transport=inproc");
+    match inproc {
+        true => Vec::new(),
+        false => vec![
+            "--logs".into(),
+            dir.join(format!("vehicle-{i}-logs")).into_os_string(),
+        ],
+    }
+}
 
 /// Keeps a vehicle's newest status line in `live[slot]`; returns the last [`TAIL_LINES`]
 /// other lines.
@@ -348,6 +364,18 @@ mod tests {
     }
 
     #[test]
+    fn services_logs_are_kept_unless_they_are_threads_of_one_process() {
+        let args = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let logs = logs_args(&args(&["--transport", "zenoh"]), Path::new("d"), 2);
+        let logs: Vec<_> = logs.iter().map(|a| a.to_string_lossy()).collect();
+        assert_eq!(logs, ["--logs", "d/vehicle-2-logs"]);
+        assert_eq!(logs_args(&args(&[]), Path::new("d"), 1).len(), 2);
+        for inproc in [&["--transport", "inproc"][..], &["--transport=inproc"]] {
+            assert!(logs_args(&args(inproc), Path::new("d"), 1).is_empty());
+        }
+    }
+
+    #[test]
     fn bad_options_are_errors_before_anything_runs() {
         let dir = tempfile::tempdir().unwrap();
         let o = |vehicles, run_args: &[&str]| FleetOptions {
@@ -359,6 +387,10 @@ mod tests {
         assert!(matches!(fly(&o(0, &[])), Err(FleetError::Empty)));
         assert!(matches!(
             fly(&o(2, &["--bag=x.mcap"])),
+            Err(FleetError::Reserved(_))
+        ));
+        assert!(matches!(
+            fly(&o(2, &["--logs", "x"])),
             Err(FleetError::Reserved(_))
         ));
         assert!(matches!(
