@@ -149,14 +149,15 @@ impl<B: Bus> LoggerService<B> {
                 );
                 return self.finish(expected);
             }
-            let all_reported = expected.iter().all(|s| self.reports.contains_key(*s));
-            if all_reported && self.outcome_so_far(expected).complete() {
-                tracing::info!("every service reported and all of it is recorded");
-                return self.finish(expected);
-            }
-            if all_reported && last_message.elapsed() >= SHORTFALL_WAIT {
-                tracing::info!("every service reported; nothing more for {SHORTFALL_WAIT:?}");
-                return self.finish(expected);
+            if expected.iter().all(|s| self.reports.contains_key(*s)) {
+                if self.outcome_so_far(expected).complete() {
+                    tracing::info!("every service reported and all of it is recorded");
+                    return self.finish(expected);
+                }
+                if last_message.elapsed() >= SHORTFALL_WAIT {
+                    tracing::info!("every service reported; nothing more for {SHORTFALL_WAIT:?}");
+                    return self.finish(expected);
+                }
             }
         }
     }
