@@ -104,7 +104,6 @@ pub fn run_processes_watched(
     let logs = o.logs.as_deref().unwrap_or(dir.path());
     std::fs::create_dir_all(logs).with_context(|| format!("creating {}", logs.display()))?;
     let namespace = o.namespace.clone().unwrap_or_else(unique_namespace);
-    let port = free_port()?;
     let exe = match &o.exe {
         Some(e) => e.clone(),
         None => std::env::current_exe().context("locating the flatflow executable")?,
@@ -119,26 +118,30 @@ pub fn run_processes_watched(
         // never carried hellos (fleets of 8 and more; BENCHMARKS.md, Fleets).
         let zenoh = o.transport == Transport::Zenoh;
         let (first, rest) = ServiceKind::ALL.split_at(usize::from(zenoh));
-        let mut group = |kinds: &[ServiceKind]| -> Result<()> {
+        let mut group = |kinds: &[ServiceKind], port: u16| -> Result<()> {
             let start = children.len();
             for &kind in kinds {
                 let args = child_args(kind, &config, bag, o, &namespace, port);
                 children.push(spawn(&exe, kind, &args, logs)?);
             }
-            for child in &mut children[start..] {
-                wait_ready(child, o.ready_timeout, &interrupted)?;
+            let ready = children[start..]
+                .iter_mut()
+                .try_for_each(|child| wait_ready(child, o.ready_timeout, &interrupted));
+            if ready.as_ref().is_err_and(port_taken) {
+                // The logger exited: forget it, so that it can be started again.
+                children.truncate(start);
             }
-            Ok(())
+            ready
         };
-        group(first)?;
+        let port = on_a_free_port(free_port, |port| group(first, port))?;
         attach(&FlightBus {
             transport: o.transport,
             namespace: namespace.clone(),
             zenoh_endpoint: zenoh.then(|| logger_endpoint(port)),
         })?;
         match zenoh {
-            true => rest.chunks(1).try_for_each(&mut group)?,
-            false => group(rest)?,
+            true => rest.chunks(1).try_for_each(|k| group(k, port))?,
+            false => group(rest, port)?,
         }
         supervise(&mut children, &interrupted, o.service.timeout)
     })();
@@ -157,6 +160,35 @@ fn unique_namespace() -> String {
         .map(|d| d.subsec_nanos())
         .unwrap_or(0);
     format!("run{}x{nanos:x}", std::process::id())
+}
+
+/// How many ports the launcher tries for the logger before it gives up.
+const LISTEN_ATTEMPTS: u32 = 3;
+
+/// Whether a service failed because its listening port was taken: between [`free_port`]
+/// and the logger's bind another socket may take the port (zenoh peers listen on ports the
+/// system picks, and so do outgoing connections); seen once in a fleet of 12.
+fn port_taken(e: &anyhow::Error) -> bool {
+    format!("{e:#}").contains("Address already in use")
+}
+
+/// Runs `start` (the logger's group) with a port from `pick`, and again with another while
+/// the port was taken, [`LISTEN_ATTEMPTS`] times in all; gives the port it started on.
+fn on_a_free_port(
+    mut pick: impl FnMut() -> Result<u16>,
+    mut start: impl FnMut(u16) -> Result<()>,
+) -> Result<u16> {
+    let mut attempt = 1;
+    loop {
+        let port = pick()?;
+        match start(port) {
+            Err(e) if attempt < LISTEN_ATTEMPTS && port_taken(&e) => {
+                tracing::warn!("the logger's port {port} was taken; trying another");
+                attempt += 1;
+            }
+            done => return done.map(|()| port),
+        }
+    }
 }
 
 /// A free TCP port on the loopback (the logger listens on it for zenoh peers).
@@ -351,5 +383,55 @@ fn stop_all(children: &mut [Running]) {
             let _ = r.child.kill();
         }
         let _ = r.child.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_logger_whose_port_was_taken_is_told_from_other_failures() {
+        let taken = anyhow!("zenoh bus: open: Can not create a new TCP listener bound to tcp/127.0.0.1:39639: [127.0.0.1:39639: Address already in use (os error 98)]")
+            .context("the logger service failed (exit status: 1)");
+        assert!(port_taken(&taken));
+        assert!(!port_taken(&anyhow!(
+            "the logger service failed (exit status: 1): the logger needs --bag"
+        )));
+    }
+
+    #[test]
+    fn a_taken_port_is_replaced_twice_at_most() {
+        let fly = |taken_times: usize| {
+            let (mut picked, mut tried) = (40_000, Vec::new());
+            let pick = || {
+                picked += 1;
+                Ok(picked)
+            };
+            let got = on_a_free_port(pick, |p| {
+                tried.push(p);
+                match tried.len() <= taken_times {
+                    true => Err(anyhow!("Address already in use (os error 98)")),
+                    false => Ok(()),
+                }
+            });
+            (got.map_err(|e| e.to_string()), tried)
+        };
+        assert_eq!(fly(0), (Ok(40_001), vec![40_001]));
+        assert_eq!(fly(2), (Ok(40_003), vec![40_001, 40_002, 40_003]));
+        let (gave_up, tried) = fly(3);
+        assert!(gave_up.unwrap_err().contains("Address already in use"));
+        assert_eq!(tried.len(), LISTEN_ATTEMPTS as usize);
+        // Any other failure is not retried.
+        let mut tries = 0;
+        let other = on_a_free_port(
+            || Ok(1),
+            |_| {
+                tries += 1;
+                Err(anyhow!("the logger needs --bag"))
+            },
+        );
+        assert!(other.is_err());
+        assert_eq!(tries, 1);
     }
 }

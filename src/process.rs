@@ -134,8 +134,11 @@ fn logger<B: Bus>(bus: &B, cfg: &RunConfig, o: &ProcessOptions, stop: &AtomicBoo
         .bag
         .clone()
         .ok_or_else(|| anyhow!("the logger needs --bag"))?;
-    let service = services::logger(bus, cfg, &bag)?.with_silence_limit(o.service.timeout);
-    let greeter = Greeter::start(bus, ServiceKind::Logger.name(), Go::default())?;
+    let go = Go::awaited();
+    let service = services::logger(bus, cfg, &bag)?
+        .with_silence_limit(o.service.timeout)
+        .with_go(go.clone());
+    let greeter = Greeter::start(bus, ServiceKind::Logger.name(), go)?;
     ready(ServiceKind::Logger);
     let outcome = service.run(&services::reporting(), stop)?;
     greeter.stop();

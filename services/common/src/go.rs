@@ -53,6 +53,11 @@ impl Go {
         self.0.at.get().is_some()
     }
 
+    /// When the go was given, if it was.
+    pub fn given_at(&self) -> Option<Instant> {
+        self.0.at.get().copied()
+    }
+
     /// Until when a service started at `started` waits for its first input: `timeout` after
     /// the go (or after its start, if that was later). Before an awaited go, the plant may
     /// still be waiting for its other peers, so the handshake's limit comes on top; with no

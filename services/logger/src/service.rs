@@ -2,11 +2,13 @@
 //! and the end-of-run rule: the bag is finished once every expected service has reported what
 //! it published and all of it has been recorded, when every expected service has reported
 //! and nothing more has arrived for [`SHORTFALL_WAIT`] (messages lost on the way: the bag is
-//! finished with its shortfalls), or when told to stop.
+//! finished with its shortfalls), once the flight has begun and nothing has arrived for the
+//! silence limit ([`LoggerService::with_silence_limit`]), or when told to stop.
 
 use crate::{Recorder, RecorderError, RecorderStats};
 use flatflow_bus::{Bus, BusError, RawSubscriber};
 use flatflow_msgs::{decode, topics, Report, ServiceKind};
+use flatflow_service::Go;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -67,6 +69,7 @@ pub struct LoggerService<B: Bus> {
     recorder: Recorder,
     reports: BTreeMap<String, Report>,
     silence_limit: Option<Duration>,
+    go: Go,
 }
 
 impl<B: Bus> LoggerService<B> {
@@ -80,16 +83,33 @@ impl<B: Bus> LoggerService<B> {
             recorder,
             reports: BTreeMap::new(),
             silence_limit: None,
+            go: Go::default(),
         })
     }
 
-    /// Once the flight has begun, finish the bag (incomplete, naming who did not report)
+    /// Once the flight has begun (something was recorded, or the plant's go was heard:
+    /// [`LoggerService::with_go`]), finish the bag (incomplete, naming who did not report)
     /// when nothing has arrived for `limit`: the flight died (a peer crashed or timed out),
-    /// and a logger waiting for it forever would keep a container, a launcher or compose
-    /// waiting too.
+    /// or, after a go with nothing recorded, no publication reaches the logger; a logger
+    /// waiting forever would keep a container, a launcher or compose waiting too.
     pub fn with_silence_limit(mut self, limit: Duration) -> Self {
         self.silence_limit = Some(limit);
         self
+    }
+
+    /// The go of this process's greeter: the flight has begun once it is given, whether or
+    /// not anything has been recorded (without one, only a recorded message begins it).
+    pub fn with_go(mut self, go: Go) -> Self {
+        self.go = go;
+        self
+    }
+
+    /// Since when the logger has been waiting for a message, once the flight has begun.
+    fn quiet_since(&self, last_message: Instant) -> Option<Instant> {
+        match self.recorder.stats().recorded_total() {
+            0 => self.go.given_at().map(|at| at.max(last_message)),
+            _ => Some(last_message),
+        }
     }
 
     /// Records until every service in `expected` has reported and everything it reported is
@@ -100,8 +120,6 @@ impl<B: Bus> LoggerService<B> {
         stop: &AtomicBool,
     ) -> Result<LoggerOutcome, LoggerError> {
         let mut last_message = Instant::now();
-        // The flight has begun once something was recorded; asked only until then.
-        let mut began = false;
         loop {
             let stopping = stop.load(Ordering::SeqCst);
             let wait = if stopping {
@@ -137,16 +155,15 @@ impl<B: Bus> LoggerService<B> {
                 }
                 None => {}
             }
-            began = began || self.recorder.stats().recorded_total() > 0;
-            if began
-                && self
-                    .silence_limit
-                    .is_some_and(|l| last_message.elapsed() >= l)
+            let quiet = self.quiet_since(last_message).map(|t| t.elapsed());
+            if let Some(limit) = self
+                .silence_limit
+                .filter(|&l| quiet.is_some_and(|q| q >= l))
             {
-                tracing::warn!(
-                    "nothing recorded for {:?}: the flight is over",
-                    self.silence_limit
-                );
+                match self.recorder.stats().recorded_total() {
+                    0 => tracing::warn!("nothing recorded {limit:?} after the plant's go: no publication reaches the logger"),
+                    _ => tracing::warn!("nothing recorded for {limit:?}: the flight is over"),
+                }
                 return self.finish(expected);
             }
             if expected.iter().all(|s| self.reports.contains_key(*s)) {
@@ -206,6 +223,7 @@ impl<B: Bus> LoggerService<B> {
         // Said at info: when a logger outlives its plant, this tells whether the bag got done.
         tracing::info!(
             recorded = outcome.stats.recorded_total(),
+            rejected = outcome.stats.total_rejected(),
             took_ms = started.elapsed().as_millis() as u64,
             "bag finished"
         );

@@ -86,19 +86,30 @@ pub fn model_path(kind: ShaperKind) -> Option<PathBuf> {
 /// `models/<kind>.onnx` (see [`model_path`]).
 pub fn build(kind: ShaperKind, model: Option<&Path>) -> Result<Box<dyn Shaper>, ShaperError> {
     match (model_path(kind), model) {
-        (None, _) => Ok(Box::new(PassThrough)),
+        (None, _) => Ok(Box::new(PassThrough::default())),
         (Some(_), Some(path)) => Ok(Box::new(LearnedShaper::load(path)?)),
         (Some(path), None) => Ok(Box::new(LearnedShaper::load(&path)?)),
     }
 }
 
-/// The identity shaper (`--shaper none`).
+/// The identity shaper (`--shaper none`). It counts the windows it passes, so that its
+/// "shaper done" line says whether raw windows arrived (it once said 0 whatever it got).
 #[derive(Debug, Default, Clone, Copy)]
-pub struct PassThrough;
+pub struct PassThrough {
+    windows: u64,
+}
 
 impl Shaper for PassThrough {
     fn shape(&mut self, raw: &msg::ReferenceWindow) -> msg::ReferenceWindow {
+        self.windows += 1;
         *raw
+    }
+
+    fn stats(&self) -> ShaperStats {
+        ShaperStats {
+            windows: self.windows,
+            ..ShaperStats::default()
+        }
     }
 }
 
@@ -173,5 +184,20 @@ impl<B: Bus, S: Shaper> ShaperService<B, S> {
             let shaped = self.shaper.shape(&raw);
             self.out_pub.publish(shaped)?;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pass_through_counts_what_it_passes() {
+        let mut s = build(ShaperKind::None, None).unwrap();
+        let raw = msg::ReferenceWindow::default();
+        assert_eq!(s.shape(&raw), raw);
+        assert_eq!(s.shape(&raw), raw);
+        let st = s.stats();
+        assert_eq!((st.windows, st.shaped, st.fallbacks), (2, 0, 0));
     }
 }
