@@ -105,10 +105,10 @@ impl<B: Bus> LoggerService<B> {
     }
 
     /// Since when the logger has been waiting for a message, once the flight has begun.
-    fn quiet_since(&self, last_message: Instant) -> Option<Instant> {
-        match self.recorder.stats().recorded_total() {
-            0 => self.go.given_at().map(|at| at.max(last_message)),
-            _ => Some(last_message),
+    fn quiet_since(&self, last_message: Instant, recorded_any: bool) -> Option<Instant> {
+        match recorded_any {
+            false => self.go.given_at().map(|at| at.max(last_message)),
+            true => Some(last_message),
         }
     }
 
@@ -120,6 +120,8 @@ impl<B: Bus> LoggerService<B> {
         stop: &AtomicBool,
     ) -> Result<LoggerOutcome, LoggerError> {
         let mut last_message = Instant::now();
+        // Kept here rather than summed from the recorder's counts at every message.
+        let mut recorded_any = false;
         loop {
             let stopping = stop.load(Ordering::SeqCst);
             let wait = if stopping {
@@ -142,6 +144,7 @@ impl<B: Bus> LoggerService<B> {
                 Some(sample) => {
                     // Only a report the recorder believed counts towards the end of the run.
                     let recorded = self.recorder.record(sample.topic, &sample.bytes)?;
+                    recorded_any |= recorded;
                     if recorded && sample.topic == topics::REPORT.name {
                         if let Ok(r) = decode::<Report>(&sample.bytes) {
                             self.reports.insert(r.service().to_string(), r);
@@ -155,14 +158,16 @@ impl<B: Bus> LoggerService<B> {
                 }
                 None => {}
             }
-            let quiet = self.quiet_since(last_message).map(|t| t.elapsed());
+            let quiet = self
+                .quiet_since(last_message, recorded_any)
+                .map(|t| t.elapsed());
             if let Some(limit) = self
                 .silence_limit
                 .filter(|&l| quiet.is_some_and(|q| q >= l))
             {
-                match self.recorder.stats().recorded_total() {
-                    0 => tracing::warn!("nothing recorded {limit:?} after the plant's go: no publication reaches the logger"),
-                    _ => tracing::warn!("nothing recorded for {limit:?}: the flight is over"),
+                match recorded_any {
+                    false => tracing::warn!("nothing recorded {limit:?} after the plant's go: no publication reaches the logger"),
+                    true => tracing::warn!("nothing recorded for {limit:?}: the flight is over"),
                 }
                 return self.finish(expected);
             }

@@ -9,7 +9,7 @@ use flatflow_msgs::{topics, Clock, Report, SeqStamp, PHASE_RUNNING};
 use flatflow_service::Go;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn logger(bus: &InProcBus, dir: &tempfile::TempDir) -> LoggerService<InProcBus> {
     let recorder = Recorder::create(
@@ -80,20 +80,24 @@ fn before_the_go_and_the_first_message_silence_ends_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let bus = InProcBus::new();
     let stop = AtomicBool::new(false);
-    let started = Instant::now();
-    let outcome = std::thread::scope(|s| {
+    let (outcome, stopped_first) = std::thread::scope(|s| {
         let run = s.spawn(|| {
-            logger(&bus, &dir)
+            let outcome = logger(&bus, &dir)
                 .with_silence_limit(Duration::from_millis(20))
                 .with_go(Go::awaited())
                 .run(&["plant"], &stop)
-                .unwrap()
+                .unwrap();
+            // Read as the run returns: set only if the stop, not the silence, ended it.
+            (outcome, stop.load(Ordering::SeqCst))
         });
         std::thread::sleep(Duration::from_millis(300));
         stop.store(true, Ordering::SeqCst);
         run.join().unwrap()
     });
     // Only the stop ended it: a logger waits for a flight that has not begun.
-    assert!(started.elapsed() >= Duration::from_millis(300));
+    assert!(
+        stopped_first,
+        "the logger ended on silence before the flight began"
+    );
     assert_eq!(outcome.silent, ["plant"]);
 }
