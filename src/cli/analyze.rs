@@ -60,7 +60,8 @@ pub fn main(a: AnalyzeArgs) -> Result<()> {
     Ok(())
 }
 
-/// The per-hop timing of a real-time run, p50 / p99 / max.
+/// The per-hop timing of a real-time run: p50 / p99 / max, and the mean over the slowest 1 %
+/// of ticks (by end to end), which says where their time went.
 fn print_realtime(m: &flatflow_analysis::RunMetrics) {
     let Some(t) = &m.realtime else { return };
     println!(
@@ -68,13 +69,13 @@ fn print_realtime(m: &flatflow_analysis::RunMetrics) {
         m.label, m.trajectory, m.seed, t.ticks, t.measured_ticks, t.failsafe_ticks, t.jitter_p99_ms
     );
     println!(
-        "{:<12} {:>10} {:>10} {:>10}",
-        "hop (ms)", "p50", "p99", "max"
+        "{:<12} {:>10} {:>10} {:>10} {:>12}",
+        "hop (ms)", "p50", "p99", "max", "slowest 1 %"
     );
     for (hop, h) in &t.hops {
         println!(
-            "{hop:<12} {:>10.3} {:>10.3} {:>10.3}",
-            h.p50_ms, h.p99_ms, h.max_ms
+            "{hop:<12} {:>10.3} {:>10.3} {:>10.3} {:>12.3}",
+            h.p50_ms, h.p99_ms, h.max_ms, h.slowest_mean_ms
         );
     }
 }

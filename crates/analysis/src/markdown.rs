@@ -41,7 +41,8 @@ pub fn report(
     md
 }
 
-/// Real-time runs only: failsafe ticks and p50 / p99 / max per hop.
+/// Real-time runs only: failsafe ticks and p50 / p99 / max per hop, and its mean over the
+/// slowest 1 % of ticks.
 fn realtime_table(runs: &[&RunMetrics]) -> String {
     let timed: Vec<_> = runs
         .iter()
@@ -52,7 +53,8 @@ fn realtime_table(runs: &[&RunMetrics]) -> String {
     }
     let mut md = String::from(
         "\n## Real-time timing (wall clock, `/plant/realtime`)\n\nPer hop, p50 / p99 / max in ms, \
-         over the ticks whose own command was applied within the tick; a hop starts where the \
+         over the ticks whose own command was applied within the tick, then the hop's mean over \
+         the slowest 1 % of them (by end to end: where their time went); a hop starts where the \
          previous one ended, \"end to end\" runs from the measurement to the applied command.\n\n\
          | Label | Trajectory | Seed | Ticks (measured) | Failsafe ticks |",
     );
@@ -76,7 +78,11 @@ fn realtime_table(runs: &[&RunMetrics]) -> String {
         for hop in crate::HOPS {
             match t.hops.iter().find(|(name, _)| name == hop) {
                 Some((_, h)) => {
-                    let _ = write!(md, " {:.3} / {:.3} / {:.3} |", h.p50_ms, h.p99_ms, h.max_ms);
+                    let _ = write!(
+                        md,
+                        " {:.3} / {:.3} / {:.3}; {:.3} |",
+                        h.p50_ms, h.p99_ms, h.max_ms, h.slowest_mean_ms
+                    );
                 }
                 None => md += " – |", // no tick had its own command applied within it
             }

@@ -29,6 +29,9 @@ pub struct HopStats {
     pub p99_ms: f64,
     /// Largest.
     pub max_ms: f64,
+    /// Mean of this hop over the slowest 1 % of ticks (by end to end, from its 99th
+    /// percentile's rank up): compared across the hops, it says which one carries the tail.
+    pub slowest_mean_ms: f64,
 }
 
 /// The timing of a real-time run.
@@ -69,12 +72,22 @@ pub fn hop_durations(d: &RealtimeDiag) -> Option<[f64; 6]> {
     ])
 }
 
+/// The ticks from the end to end's 99th percentile's rank up (nearest rank, as
+/// [`percentile`]): the slowest 1 %, at least one tick when any was measured.
+fn slowest_percent(measured: &[[f64; 6]]) -> Vec<[f64; 6]> {
+    let mut by_end_to_end = measured.to_vec();
+    by_end_to_end.sort_by(|a, b| a[5].total_cmp(&b[5]));
+    let rank = (0.99 * measured.len() as f64).ceil() as usize;
+    by_end_to_end.split_off(rank.clamp(1, measured.len().max(1)) - 1)
+}
+
 /// Summarizes `/plant/realtime`; `None` for a lock-step run (nothing recorded).
 pub fn realtime_summary(diags: &[RealtimeDiag]) -> Option<RealtimeSummary> {
     if diags.is_empty() {
         return None;
     }
     let measured: Vec<[f64; 6]> = diags.iter().filter_map(hop_durations).collect();
+    let slowest = slowest_percent(&measured);
     let hops = HOPS
         .iter()
         .enumerate()
@@ -84,6 +97,7 @@ pub fn realtime_summary(diags: &[RealtimeDiag]) -> Option<RealtimeSummary> {
                 p50_ms: percentile(&v, 50.0)?,
                 p99_ms: percentile(&v, 99.0)?,
                 max_ms: percentile(&v, 100.0)?,
+                slowest_mean_ms: slowest.iter().map(|h| h[i]).sum::<f64>() / slowest.len() as f64,
             };
             Some((name.to_string(), stats))
         })
@@ -130,5 +144,30 @@ mod tests {
         assert!((end_to_end.p50_ms - 2.5).abs() < 1e-12);
         assert!((end_to_end.max_ms - 3.0).abs() < 1e-12);
         assert_eq!(realtime_summary(&[]), None);
+    }
+
+    #[test]
+    fn the_slowest_ticks_show_which_hop_carries_the_tail() {
+        // 199 ticks of 0.1 + 0.2 + 0.1 + 0 ms, then two whose transport took 2 and 3 ms: the
+        // p99 of 201 ticks is the 199th value, so the slowest are the two and one usual tick.
+        let mut diags = vec![diag([100, 300, 400, 400], 0); 199];
+        diags.push(diag([100, 300, 2300, 2300], 0));
+        diags.push(diag([100, 300, 3300, 3300], 0));
+        let s = realtime_summary(&diags).unwrap();
+        let mean = |hop: &str| {
+            s.hops
+                .iter()
+                .find(|(n, _)| n == hop)
+                .unwrap()
+                .1
+                .slowest_mean_ms
+        };
+        assert!(
+            (mean("transport") - (0.1 + 2.0 + 3.0) / 3.0).abs() < 1e-9,
+            "{s:?}"
+        );
+        assert!((mean("estimator") - 0.1).abs() < 1e-9);
+        assert!((mean("controller") - 0.2).abs() < 1e-9);
+        assert!((mean("end to end") - (0.4 + 2.3 + 3.3) / 3.0).abs() < 1e-9);
     }
 }
