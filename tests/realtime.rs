@@ -454,3 +454,36 @@ fn keep_awake_us_spins_around_each_tick_until_its_command() {
     // From 1 ms before each 100 ms tick to its command: a few percent, far from all the time.
     assert!(share > 0.0 && share < 20.0, "{text}");
 }
+
+/// scripts/trace_realtime: a flight under the kernel's scheduler trace, each tick walked back
+/// from its applied command to its measurement. What must hold: the bag's ticks fall in the
+/// trace (its clock and the bag's agree), and the median tick is followed all the way back.
+#[test]
+fn trace_realtime_walks_each_tick_back_to_its_measurement() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/trace_realtime");
+    let out = std::process::Command::new(script)
+        .args(["--transport", "iceoryx2", "--trajectory"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/short.toml"))
+        .env("FLATFLOW_EXE", env!("CARGO_BIN_EXE_flatflow"))
+        .output()
+        .expect("scripts/trace_realtime runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let all = format!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{all}");
+    let words: Vec<&str> = stdout.split_whitespace().collect();
+    let (traced, flown): (usize, usize) = (words[0].parse().unwrap(), words[3].parse().unwrap());
+    assert!(flown > 50 && traced * 10 >= flown * 9, "{all}");
+    // "label  median  slowest": the median column of a row, 0 when the row is not printed.
+    let median = |label: &str| -> f64 {
+        stdout
+            .lines()
+            .find(|l| l.starts_with(label))
+            .map_or(0.0, |l| {
+                l.split_whitespace().rev().nth(1).unwrap().parse().unwrap()
+            })
+    };
+    let total = median("measurement -> command applied");
+    assert!(total > 0.0, "{all}");
+    assert!(median("running: plant") > 0.0, "{all}");
+    assert!(median("not followed") < 0.1 * total, "{all}");
+}
