@@ -11,14 +11,19 @@ OFFSET_NS: CLOCK_REALTIME - CLOCK_MONOTONIC, read just before the flight.
 
 A tick's window runs from its measurement to its applied command. It is walked back along its
 critical path: the plant's thread that applied the command was running since it was switched in;
-before that it waited, on a CPU that was idle until it ran (an idle virtual CPU halts: waking it
-is the hypervisor's) or behind another task; it had been woken by the thread that sent what it
-waited for (or had been preempted: then its own earlier run); and so on back to the measurement.
-Each stretch is counted once: running (by the process of the thread), waiting for an idle CPU,
-waiting behind another task, or not followed (the walk reached a wake-up from an interrupt, a
-timer say, or a thread that never switched in during the trace). A thread whose virtual CPU the
-host took away still counts as running: the guest cannot see that (the flight's stolen CPU time,
-printed beside, can).
+before that it waited to run; it had been made ready by the task that woke it (the task running
+where the wake-up was issued) or by its own preemption (then its own earlier run goes on the
+path); and so on back to the measurement. Each stretch is counted once: running (by the service
+of the thread, or the command name of another task), waiting for an idle CPU to wake (the CPU
+that ran the thread had been idle right before: an idle virtual CPU halts, and waking it is the
+hypervisor's), waiting behind another task (the task it was switched in for; with
+`--keep-awake-us` a spinner, a plant thread, keeps a CPU from being idle), or not followed (a
+wake-up issued on an idle CPU, from an interrupt, or a thread that never switched in during the
+trace). A wake-up from an interrupt on a busy CPU (a timer, say) is followed into the task it
+interrupted: the trace does not tell the two apart. A thread whose virtual CPU the host took
+away still counts as running, and a wait behind a task that the host kept from switching
+counts as such a wait: the guest cannot see that (the flight's stolen CPU time, printed beside,
+sees some of it).
 """
 
 import bisect
@@ -67,7 +72,9 @@ class Trace:
         for ns, _, pid, tid, kind, f in events(path):
             self.tgid[tid] = pid
             if kind == "sched_waking":
-                ready.setdefault(int(f["pid"]), (ns, tid))
+                # The newest wins: a task about to sleep can be "woken" while still on its CPU;
+                # its real wake-up comes after it has slept.
+                ready[int(f["pid"])] = (ns, tid)
             elif kind == "sched_switch":
                 prev, nxt = int(f["prev_pid"]), int(f["next_pid"])
                 self.comm[nxt] = f["next_comm"]
@@ -109,6 +116,7 @@ class Trace:
             if since <= t0:
                 return out
             if waker is None and since == start:  # switched in with no wake-up seen
+                t = start
                 break
             t = since
             if waker is not None:
@@ -139,7 +147,9 @@ def main(bag, events_path, services, offset):
     if not rows:
         sys.exit("trace_realtime: no tick of the bag falls in the trace (clocks not aligned?)")
     rows.sort(key=lambda r: r[0])
-    n, k = len(rows), -(-len(rows) // 100)
+    # From the p99's nearest rank up, as `flatflow analyze`'s "slowest 1 %".
+    n = len(rows)
+    k = n - max(1, -(-99 * n // 100)) + 1
     slow, median = rows[-k:], rows[n // 2]
     kinds = sorted({x for _, s in rows for x in s}, key=lambda x: (x.startswith((IDLE, BEHIND, UNFOLLOWED)), x))
     print("%d of the %d ticks with their own command traced; the slowest 1 %%: %d; ms per tick, along each tick's critical path" % (n, len(flown), k))

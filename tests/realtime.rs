@@ -457,7 +457,8 @@ fn keep_awake_us_spins_around_each_tick_until_its_command() {
 
 /// scripts/trace_realtime: a flight under the kernel's scheduler trace, each tick walked back
 /// from its applied command to its measurement. What must hold: the bag's ticks fall in the
-/// trace (its clock and the bag's agree), and the median tick is followed all the way back.
+/// trace (its clock and the bag's agree), the median tick is followed all the way back through
+/// the controller, and its stretches add up to its latency (each instant counted once).
 #[test]
 fn trace_realtime_walks_each_tick_back_to_its_measurement() {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/trace_realtime");
@@ -470,20 +471,41 @@ fn trace_realtime_walks_each_tick_back_to_its_measurement() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let all = format!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{all}");
-    let words: Vec<&str> = stdout.split_whitespace().collect();
-    let (traced, flown): (usize, usize) = (words[0].parse().unwrap(), words[3].parse().unwrap());
-    assert!(flown > 50 && traced * 10 >= flown * 9, "{all}");
-    // "label  median  slowest": the median column of a row, 0 when the row is not printed.
-    let median = |label: &str| -> f64 {
+    let number = |word: Option<&str>| -> f64 {
+        word.and_then(|w| w.parse().ok())
+            .unwrap_or_else(|| panic!("no number where expected in:\n{all}"))
+    };
+    let mut first = stdout.split_whitespace();
+    let traced = number(first.next());
+    let flown = number(first.nth(2));
+    assert!(flown > 50.0 && traced >= 0.9 * flown, "{all}");
+    // The median column of a row ("label  median  slowest"), 0 when the row is not printed.
+    let row = |line: &str| number(line.split_whitespace().rev().nth(1));
+    let median = |label: &str| {
         stdout
             .lines()
             .find(|l| l.starts_with(label))
-            .map_or(0.0, |l| {
-                l.split_whitespace().rev().nth(1).unwrap().parse().unwrap()
-            })
+            .map_or(0.0, row)
     };
     let total = median("measurement -> command applied");
     assert!(total > 0.0, "{all}");
-    assert!(median("running: plant") > 0.0, "{all}");
+    assert!(
+        median("running: plant") > 0.0 && median("running: controller") > 0.0,
+        "{all}"
+    );
     assert!(median("not followed") < 0.1 * total, "{all}");
+    // The stretches (not their "of which" lines, nor the wait counts below) make up the tick;
+    // each row is rounded to 1 µs, and rows under 0.5 µs are left out.
+    let parts: f64 = stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("measurement -> command applied"))
+        .skip(1)
+        .take_while(|l| !l.starts_with("every wait"))
+        .filter(|l| !l.starts_with(' '))
+        .map(row)
+        .sum();
+    assert!(
+        (parts - total).abs() < 0.01,
+        "{parts} against {total}:\n{all}"
+    );
 }

@@ -148,11 +148,14 @@ mod tests {
 
     #[test]
     fn the_slowest_ticks_show_which_hop_carries_the_tail() {
-        // 199 ticks of 0.1 + 0.2 + 0.1 + 0 ms, then two whose transport took 2 and 3 ms: the
-        // p99 of 201 ticks is the 199th value, so the slowest are the two and one usual tick.
-        let mut diags = vec![diag([100, 300, 400, 400], 0); 199];
-        diags.push(diag([100, 300, 2300, 2300], 0));
-        diags.push(diag([100, 300, 3300, 3300], 0));
+        // Two slow ticks first (one late in the transport, one in the plant: only ranking by
+        // end to end finds that one), then 199 of 0.1 + 0.2 + 0.1 + 0 ms. The p99 of 201 ticks
+        // is the 199th value: the slowest are the two and one usual tick.
+        let mut diags = vec![
+            diag([100, 300, 2300, 2300], 0),
+            diag([100, 300, 400, 3400], 0),
+        ];
+        diags.extend(vec![diag([100, 300, 400, 400], 0); 199]);
         let s = realtime_summary(&diags).unwrap();
         let mean = |hop: &str| {
             s.hops
@@ -163,11 +166,12 @@ mod tests {
                 .slowest_mean_ms
         };
         assert!(
-            (mean("transport") - (0.1 + 2.0 + 3.0) / 3.0).abs() < 1e-9,
+            (mean("transport") - (2.0 + 0.1 + 0.1) / 3.0).abs() < 1e-9,
             "{s:?}"
         );
+        assert!((mean("plant") - 3.0 / 3.0).abs() < 1e-9, "{s:?}");
         assert!((mean("estimator") - 0.1).abs() < 1e-9);
         assert!((mean("controller") - 0.2).abs() < 1e-9);
-        assert!((mean("end to end") - (0.4 + 2.3 + 3.3) / 3.0).abs() < 1e-9);
+        assert!((mean("end to end") - (2.3 + 3.4 + 0.4) / 3.0).abs() < 1e-9);
     }
 }
