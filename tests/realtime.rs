@@ -457,8 +457,8 @@ fn keep_awake_us_spins_around_each_tick_until_its_command() {
 
 /// scripts/trace_realtime: a flight under the kernel's scheduler trace, each tick walked back
 /// from its applied command to its measurement. What must hold: the bag's ticks fall in the
-/// trace (its clock and the bag's agree), the median tick is followed all the way back through
-/// the controller, and its stretches add up to its latency (each instant counted once).
+/// trace (its clock and the bag's agree), the median tick is followed all the way back, and its
+/// stretches add up to its latency (each instant counted once).
 #[test]
 fn trace_realtime_walks_each_tick_back_to_its_measurement() {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/trace_realtime");
@@ -489,10 +489,9 @@ fn trace_realtime_walks_each_tick_back_to_its_measurement() {
     };
     let total = median("measurement -> command applied");
     assert!(total > 0.0, "{all}");
-    assert!(
-        median("running: plant") > 0.0 && median("running: controller") > 0.0,
-        "{all}"
-    );
+    // Not "running: controller" too: under load the plant can be waiting for a CPU already
+    // (preempted, at the default policy) when the command lands, and then the path is its own.
+    assert!(median("running: plant") > 0.0, "{all}");
     assert!(median("not followed") < 0.1 * total, "{all}");
     // The stretches (not their "of which" lines, nor the wait counts below) make up the tick;
     // each row is rounded to 1 µs, and rows under 0.5 µs are left out.
