@@ -152,7 +152,16 @@ impl Greeter {
                                 break;
                             }
                         }
-                        Ok(None) | Err(_) => break,
+                        Ok(None) => break,
+                        // Said, not swallowed: a hello lost here fails the handshake later
+                        // with only "X has not heard Y" to go by.
+                        Err(e) => {
+                            tracing::warn!(
+                                "{name}: hello not received: {:#}",
+                                anyhow::Error::from(e)
+                            );
+                            break;
+                        }
                     }
                 }
             }
