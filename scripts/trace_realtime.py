@@ -158,11 +158,12 @@ def main(bag, events_path, services, offset):
     print("%-40s %12s %16s" % ("", "median tick", "slowest 1 % mean"))
     print("%-40s %12.3f %16.3f" % ("measurement -> command applied", median[0] / 1e6, sum(r[0] for r in slow) / k / 1e6))
     for x in kinds:
-        if max(median[1][x], sum(r[1][x] for r in slow) / k) < 500:  # under 0.5 µs: noise
+        slow_mean = sum(r[1][x] for r in slow) / k
+        if max(median[1][x], slow_mean) < 500:  # under 0.5 µs: noise
             continue
         label = x if x.startswith((IDLE, BEHIND, UNFOLLOWED)) else "running: " + x
         label = label.replace(BEHIND + ": ", "  of which behind ")
-        print("%-40s %12.3f %16.3f" % (label, median[1][x] / 1e6, sum(r[1][x] for r in slow) / k / 1e6))
+        print("%-40s %12.3f %16.3f" % (label, median[1][x] / 1e6, slow_mean / 1e6))
     waits = {IDLE: [], BEHIND: []}
     for tid, rs in trace.runs.items():
         if trace.tgid.get(tid) in names:

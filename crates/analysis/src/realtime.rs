@@ -1,7 +1,7 @@
 //! Real-time runs: where the time goes from a tick's measurement to its command's
 //! application, per hop, from `/plant/realtime`.
 
-use crate::stats::percentile;
+use crate::stats::{nearest_rank, percentile};
 use flatflow_msgs::RealtimeDiag;
 use serde::Serialize;
 
@@ -75,10 +75,12 @@ pub fn hop_durations(d: &RealtimeDiag) -> Option<[f64; 6]> {
 /// The ticks from the end to end's 99th percentile's rank up (nearest rank, as
 /// [`percentile`]): the slowest 1 %, at least one tick when any was measured.
 fn slowest_percent(measured: &[[f64; 6]]) -> Vec<[f64; 6]> {
+    if measured.is_empty() {
+        return Vec::new();
+    }
     let mut by_end_to_end = measured.to_vec();
     by_end_to_end.sort_by(|a, b| a[5].total_cmp(&b[5]));
-    let rank = (0.99 * measured.len() as f64).ceil() as usize;
-    by_end_to_end.split_off(rank.clamp(1, measured.len().max(1)) - 1)
+    by_end_to_end.split_off(nearest_rank(99.0, measured.len()) - 1)
 }
 
 /// Summarizes `/plant/realtime`; `None` for a lock-step run (nothing recorded).

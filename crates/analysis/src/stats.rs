@@ -20,8 +20,13 @@ pub fn percentile(values: &[f64], p: f64) -> Option<f64> {
     if v.is_empty() {
         return None;
     }
-    let rank = (p / 100.0 * v.len() as f64).ceil() as usize;
-    Some(v[rank.clamp(1, v.len()) - 1])
+    Some(v[nearest_rank(p, v.len()) - 1])
+}
+
+/// The 1-based nearest rank of percentile `p` among `n` values (`n` > 0): what [`percentile`]
+/// takes, and from where a tail starts.
+pub fn nearest_rank(p: f64, n: usize) -> usize {
+    ((p / 100.0 * n as f64).ceil() as usize).clamp(1, n)
 }
 
 fn sorted(values: &[f64]) -> Vec<f64> {
