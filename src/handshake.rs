@@ -2,14 +2,21 @@
 //! whom it has heard from; the plant waits until every expected service has heard every
 //! other one, then says go. Why hearing a hello means publications get through:
 //! ARCHITECTURE.md, "Start-up across processes".
+//!
+//! Hellos are read by a thread that does nothing else ([`Ear`]), never by the thread that
+//! publishes them: a subscriber's queue blocks whoever delivers into it when full (zenoh's
+//! FIFO handler, iceoryx2's blocking publisher), the publishing process's own publish
+//! included, so a greeter that reads between its publishes deadlocks on its own queue
+//! once that fills while it publishes (and, over zenoh, stalls every link delivering into
+//! it): the fleet start-up failure of BENCHMARKS.md, Fleets.
 
 use anyhow::{bail, Result};
 use flatflow_bus::{Bus, Publisher, Subscriber};
-use flatflow_msgs::{topics, Hello, ServiceKind};
+use flatflow_msgs::{service_bit, topics, Hello, ServiceKind};
 use flatflow_service::Go;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 /// Period of the start-up hellos.
@@ -19,6 +26,97 @@ const HELLO_PERIOD: Duration = Duration::from_millis(5);
 const HELLO_FAST_FOR: Duration = Duration::from_secs(1);
 /// Period of a late greeter's hellos.
 const LATE_HELLO_PERIOD: Duration = Duration::from_millis(100);
+/// How long the listening thread waits for a hello before it looks whether it is stopped.
+const LISTEN_POLL: Duration = Duration::from_millis(20);
+
+/// What the hellos heard so far say.
+#[derive(Debug, Clone, Default)]
+struct Hearing {
+    /// A bit for every service heard from.
+    heard: u8,
+    /// What each service heard, by its last hello.
+    theirs: BTreeMap<ServiceKind, u8>,
+    /// The plant said go.
+    go: bool,
+    /// Bumped whenever any of the above changes.
+    version: u64,
+}
+
+impl Hearing {
+    fn hear(&mut self, h: &Hello) {
+        let before = (self.heard, self.go);
+        self.heard |= service_bit(h.service());
+        self.go |= h.service() == ServiceKind::Plant.name() && h.go == 1;
+        let theirs = match h.service().parse::<ServiceKind>() {
+            Ok(k) => self.theirs.insert(k, h.heard) != Some(h.heard),
+            Err(_) => false,
+        };
+        if theirs || before != (self.heard, self.go) {
+            self.version += 1;
+        }
+    }
+}
+
+/// The hellos heard, kept up to date by the listening thread; shared with the publishing one.
+#[derive(Default)]
+struct Ear {
+    hearing: Mutex<Hearing>,
+    changed: Condvar,
+    stop: AtomicBool,
+}
+
+impl Ear {
+    fn lock(&self) -> MutexGuard<'_, Hearing> {
+        // Hearing holds no invariant a panic elsewhere could break.
+        self.hearing.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Reads hellos until stopped (or, when `go` is given, until the plant's go, which it
+    /// gives at once). A receive error is said, not swallowed: a hello lost here fails the
+    /// handshake later with only "X has not heard Y" to go by.
+    fn listen<S: Subscriber<Hello>>(&self, hellos: &mut S, name: &str, go: Option<&Go>) {
+        while !self.stop.load(Ordering::SeqCst) {
+            match hellos.recv_timeout(LISTEN_POLL) {
+                Ok(Some(h)) => {
+                    let mut hearing = self.lock();
+                    hearing.hear(&h);
+                    let heard_go = hearing.go;
+                    drop(hearing);
+                    self.changed.notify_all();
+                    if let (true, Some(go)) = (heard_go, go) {
+                        go.give();
+                        return;
+                    }
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    tracing::warn!("{name}: hello not received: {:#}", anyhow::Error::from(e));
+                    std::thread::sleep(HELLO_PERIOD);
+                }
+            }
+        }
+    }
+
+    /// What has been heard, once it differs from version `seen`, or at `deadline`.
+    fn wait_past(&self, seen: u64, deadline: Instant) -> Hearing {
+        let mut hearing = self.lock();
+        while hearing.version == seen && !self.stop.load(Ordering::SeqCst) {
+            let Some(left) = deadline.checked_duration_since(Instant::now()) else {
+                break;
+            };
+            hearing = match self.changed.wait_timeout(hearing, left) {
+                Ok((h, _)) => h,
+                Err(p) => p.into_inner().0,
+            };
+        }
+        hearing.clone()
+    }
+
+    fn close(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+        self.changed.notify_all();
+    }
+}
 
 /// Greets as the plant until every expected service (and the plant) has heard every other
 /// one; returns whom the plant has heard. Fails after `limit` naming who is missing.
@@ -28,51 +126,55 @@ pub(crate) fn wait_for_peers<S: Subscriber<Hello>, P: Publisher<Hello>>(
     expect: &[ServiceKind],
     limit: Duration,
 ) -> Result<u8> {
+    let ear = &Ear::default();
+    std::thread::scope(|s| {
+        s.spawn(move || ear.listen(hellos, "plant", None));
+        let result = greet_until_heard(ear, greet, expect, limit);
+        ear.close();
+        result
+    })
+}
+
+/// The plant's side of [`wait_for_peers`]: publishes while `ear` listens.
+fn greet_until_heard<P: Publisher<Hello>>(
+    ear: &Ear,
+    greet: &mut P,
+    expect: &[ServiceKind],
+    limit: Duration,
+) -> Result<u8> {
     let all = expect
         .iter()
         .fold(ServiceKind::Plant.bit(), |m, &k| m | k.bit());
-    let mut heard = 0u8;
-    let mut theirs: BTreeMap<ServiceKind, u8> = BTreeMap::new();
-    let deadline = Instant::now() + limit;
     // Whether hearing its own hellos or not, a service needs to hear all the others.
     let covers = |mask: u8, k: ServiceKind| (mask | k.bit()) & all == all;
-    let done = |heard: u8, theirs: &BTreeMap<ServiceKind, u8>| {
-        covers(heard, ServiceKind::Plant)
+    let done = |h: &Hearing| {
+        covers(h.heard, ServiceKind::Plant)
             && expect
                 .iter()
-                .all(|&k| theirs.get(&k).is_some_and(|&m| covers(m, k)))
+                .all(|&k| h.theirs.get(&k).is_some_and(|&m| covers(m, k)))
     };
+    let deadline = Instant::now() + limit;
     let mut next_greeting = Instant::now();
-    while !done(heard, &theirs) {
+    let mut hearing = ear.lock().clone();
+    while !done(&hearing) {
         let now = Instant::now();
         if now >= deadline {
-            bail!("plant: {} within {limit:?}; is every service running on this transport and namespace?", unheard(expect, heard, &theirs, all));
+            bail!("plant: {} within {limit:?}; is every service running on this transport and namespace?", unheard(expect, &hearing, all));
         }
         if now >= next_greeting {
             greet.publish(Hello {
-                heard,
-                ..Hello::from("plant")
+                heard: hearing.heard,
+                ..Hello::from(ServiceKind::Plant.name())
             })?;
             next_greeting = now + HELLO_PERIOD;
         }
-        let wait = next_greeting.saturating_duration_since(Instant::now());
-        if let Some(h) = hellos.recv_timeout(wait)? {
-            if let Ok(k) = h.service().parse::<ServiceKind>() {
-                heard |= k.bit();
-                theirs.insert(k, h.heard);
-            }
-        }
+        hearing = ear.wait_past(hearing.version, next_greeting);
     }
-    Ok(heard)
+    Ok(hearing.heard)
 }
 
 /// What the handshake still lacks: services never heard, and who has not heard whom.
-fn unheard(
-    expect: &[ServiceKind],
-    heard: u8,
-    theirs: &BTreeMap<ServiceKind, u8>,
-    all: u8,
-) -> String {
+fn unheard(expect: &[ServiceKind], hearing: &Hearing, all: u8) -> String {
     let names = |mask: u8| -> Vec<&str> {
         ServiceKind::ALL
             .into_iter()
@@ -80,6 +182,7 @@ fn unheard(
             .map(ServiceKind::name)
             .collect()
     };
+    let theirs = &hearing.theirs;
     let silent: Vec<&str> = expect
         .iter()
         .filter(|k| !theirs.contains_key(k))
@@ -92,7 +195,7 @@ fn unheard(
             (missing != 0).then(|| format!("{} has not heard {:?}", k.name(), names(missing)))
         })
         .collect();
-    let plant_missing = all & !ServiceKind::Plant.bit() & !heard;
+    let plant_missing = all & !ServiceKind::Plant.bit() & !hearing.heard;
     if plant_missing != 0 && silent.is_empty() {
         lacks.push(format!("plant has not heard {:?}", names(plant_missing)));
     }
@@ -110,68 +213,73 @@ fn unheard(
 /// whenever it hears someone new, until the plant says go (given to `go`) or the service is
 /// stopped.
 pub(crate) struct Greeter {
-    stop: Arc<AtomicBool>,
-    handle: std::thread::JoinHandle<()>,
+    ear: Arc<Ear>,
+    threads: [std::thread::JoinHandle<()>; 2],
 }
 
 impl Greeter {
     pub(crate) fn start<B: Bus>(bus: &B, name: &'static str, go: Go) -> Result<Self> {
-        let mut publ = bus.publisher(topics::HELLO)?;
-        let mut answers = bus.subscriber(topics::HELLO)?;
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        let handle = std::thread::spawn(move || {
-            let mut heard = 0u8;
-            let started = Instant::now();
-            while !flag.load(Ordering::SeqCst) {
-                let hello = Hello {
-                    heard,
-                    ..Hello::from(name)
-                };
-                if let Err(e) = publ.publish(hello) {
-                    tracing::warn!("{name}: hello failed: {:#}", anyhow::Error::from(e));
-                    return;
-                }
-                // Until the next period, or at once when someone new was heard.
-                let period = if started.elapsed() < HELLO_FAST_FOR {
-                    HELLO_PERIOD
-                } else {
-                    LATE_HELLO_PERIOD
-                };
-                let deadline = Instant::now() + period;
-                while let Some(left) = deadline.checked_duration_since(Instant::now()) {
-                    match answers.recv_timeout(left) {
-                        Ok(Some(h)) if h.service() == "plant" && h.go == 1 => {
-                            go.give();
-                            return;
-                        }
-                        Ok(Some(h)) => {
-                            let before = heard;
-                            heard |= flatflow_msgs::service_bit(h.service());
-                            if heard != before {
-                                break;
-                            }
-                        }
-                        Ok(None) => break,
-                        // Said, not swallowed: a hello lost here fails the handshake later
-                        // with only "X has not heard Y" to go by.
-                        Err(e) => {
-                            tracing::warn!(
-                                "{name}: hello not received: {:#}",
-                                anyhow::Error::from(e)
-                            );
-                            break;
-                        }
-                    }
-                }
-            }
-        });
-        Ok(Self { stop, handle })
+        let publ = bus.publisher(topics::HELLO)?;
+        let answers = bus.subscriber(topics::HELLO)?;
+        Ok(Self::spawn(publ, answers, name, go))
+    }
+
+    /// The greeter's two threads: one listens to `answers`, one publishes on `publ`.
+    fn spawn<P, S>(mut publ: P, mut answers: S, name: &'static str, go: Go) -> Self
+    where
+        P: Publisher<Hello> + 'static,
+        S: Subscriber<Hello> + 'static,
+    {
+        let ear = Arc::new(Ear::default());
+        let listener = {
+            let ear = ear.clone();
+            std::thread::spawn(move || ear.listen(&mut answers, name, Some(&go)))
+        };
+        let greeter = {
+            let ear = ear.clone();
+            std::thread::spawn(move || greet_until_go(&ear, &mut publ, name))
+        };
+        Self {
+            ear,
+            threads: [listener, greeter],
+        }
     }
 
     pub(crate) fn stop(self) {
-        self.stop.store(true, Ordering::SeqCst);
-        let _ = self.handle.join();
+        self.ear.close();
+        for t in self.threads {
+            let _ = t.join();
+        }
+    }
+}
+
+/// A greeter's publishing side: until `ear` hears the go or is closed.
+fn greet_until_go<P: Publisher<Hello>>(ear: &Ear, publ: &mut P, name: &str) {
+    let started = Instant::now();
+    let mut hearing = ear.lock().clone();
+    while !hearing.go && !ear.stop.load(Ordering::SeqCst) {
+        let hello = Hello {
+            heard: hearing.heard,
+            ..Hello::from(name)
+        };
+        if let Err(e) = publ.publish(hello) {
+            tracing::warn!("{name}: hello failed: {:#}", anyhow::Error::from(e));
+            return;
+        }
+        let period = match started.elapsed() < HELLO_FAST_FOR {
+            true => HELLO_PERIOD,
+            false => LATE_HELLO_PERIOD,
+        };
+        // Until the next period, or at once when someone new was heard (or the go).
+        let deadline = Instant::now() + period;
+        let heard = hearing.heard;
+        loop {
+            hearing = ear.wait_past(hearing.version, deadline);
+            let stopped = ear.stop.load(Ordering::SeqCst);
+            if hearing.heard != heard || hearing.go || stopped || Instant::now() >= deadline {
+                break;
+            }
+        }
     }
 }
 
@@ -179,6 +287,8 @@ impl Greeter {
 mod tests {
     use super::*;
     use flatflow_bus::inproc::InProcBus;
+    use flatflow_bus::BusError;
+    use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 
     fn plant_waits(bus: &InProcBus, expect: &[ServiceKind], limit_ms: u64) -> Result<u8> {
         let mut hellos = bus.subscriber(topics::HELLO)?;
@@ -240,5 +350,106 @@ mod tests {
         stop.store(true, Ordering::SeqCst);
         handle.join().unwrap();
         estimator.stop();
+    }
+
+    /// A topic as zenoh's FIFO handler makes it: one bounded queue that blocks whoever
+    /// delivers into it when full, the subscriber's own process's publisher included.
+    const DEPTH: usize = 8;
+
+    /// Delivers into its own process's queue after a slow remote send (zenoh's `put`
+    /// routes to the other sessions first), during which the others' hellos fill it.
+    struct SlowPublisher(SyncSender<Hello>, u64);
+
+    impl Publisher<Hello> for SlowPublisher {
+        fn publish(&mut self, msg: Hello) -> Result<(), BusError> {
+            std::thread::sleep(Duration::from_millis(20));
+            self.1 += 1;
+            self.0.send(msg).map_err(|_| BusError::Backend {
+                backend: "test",
+                what: "queue gone".into(),
+                source: None,
+            })
+        }
+        fn published(&self) -> u64 {
+            self.1
+        }
+    }
+
+    struct QueueSubscriber(Receiver<Hello>);
+
+    impl Subscriber<Hello> for QueueSubscriber {
+        fn recv_timeout(&mut self, timeout: Duration) -> Result<Option<Hello>, BusError> {
+            Ok(self.0.recv_timeout(timeout).ok())
+        }
+        fn rejected(&self) -> u64 {
+            0
+        }
+    }
+
+    /// Others' hellos (`script` of the time since it began) as fast as the queue takes
+    /// them, until the queue is gone.
+    fn flood(
+        tx: SyncSender<Hello>,
+        script: impl Fn(Duration) -> Hello + Send + 'static,
+    ) -> std::thread::JoinHandle<()> {
+        std::thread::spawn(move || {
+            let started = Instant::now();
+            loop {
+                match tx.try_send(script(started.elapsed())) {
+                    Ok(()) => {}
+                    Err(TrySendError::Full(_)) => std::thread::yield_now(),
+                    Err(TrySendError::Disconnected(_)) => return,
+                }
+            }
+        })
+    }
+
+    #[test]
+    fn a_greeter_hears_the_go_though_its_queue_fills_while_it_publishes() {
+        let (tx, rx) = sync_channel(DEPTH);
+        // The plant's go comes 0.3 s in.
+        let flooder = flood(tx.clone(), |t| match t < Duration::from_millis(300) {
+            true => Hello::from("estimator"),
+            false => Hello {
+                go: 1,
+                ..Hello::from("plant")
+            },
+        });
+        let go = Go::awaited();
+        let publ = SlowPublisher(tx, 0);
+        let greeter = Greeter::spawn(publ, QueueSubscriber(rx), "logger", go.clone());
+        // A greeter stuck in a send to its own full queue never hears the go.
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !go.is_given() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        assert!(go.is_given(), "the greeter never heard the plant's go");
+        // Having heard it, the greeter drops its queue, which ends the flood.
+        greeter.stop();
+        flooder.join().unwrap();
+    }
+
+    #[test]
+    fn the_plant_hears_its_peers_though_its_queue_fills_while_it_publishes() {
+        let (tx, rx) = sync_channel(DEPTH);
+        let both = ServiceKind::Plant.bit() | ServiceKind::Estimator.bit();
+        let flooder = flood(tx.clone(), move |_| Hello {
+            heard: both,
+            ..Hello::from("estimator")
+        });
+        let (done, outcome) = sync_channel(1);
+        std::thread::spawn(move || {
+            let (mut hellos, mut greet) = (QueueSubscriber(rx), SlowPublisher(tx, 0));
+            let expect = [ServiceKind::Estimator];
+            let heard = wait_for_peers(&mut hellos, &mut greet, &expect, Duration::from_secs(10));
+            let _ = done.send(heard.map_err(|e| e.to_string()));
+        });
+        // A plant stuck in a send to its own full queue never returns.
+        let heard = outcome.recv_timeout(Duration::from_secs(15));
+        assert!(
+            matches!(heard, Ok(Ok(h)) if h & ServiceKind::Estimator.bit() != 0),
+            "{heard:?}"
+        );
+        flooder.join().unwrap();
     }
 }
