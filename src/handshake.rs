@@ -72,9 +72,11 @@ impl Ear {
     }
 
     /// Reads hellos until stopped (or, when `go` is given, until the plant's go, which it
-    /// gives at once). A receive error is said, not swallowed: a hello lost here fails the
-    /// handshake later with only "X has not heard Y" to go by.
+    /// gives at once). A receive error is said (the first; the others counted, said at the
+    /// end), not swallowed: a hello lost here fails the handshake later with only "X has not
+    /// heard Y" to go by.
     fn listen<S: Subscriber<Hello>>(&self, hellos: &mut S, name: &str, go: Option<&Go>) {
+        let mut failed = 0u64;
         while !self.stop.load(Ordering::SeqCst) {
             match hellos.recv_timeout(LISTEN_POLL) {
                 Ok(Some(h)) => {
@@ -85,15 +87,24 @@ impl Ear {
                     self.changed.notify_all();
                     if let (true, Some(go)) = (heard_go, go) {
                         go.give();
-                        return;
+                        break;
                     }
                 }
                 Ok(None) => {}
                 Err(e) => {
-                    tracing::warn!("{name}: hello not received: {:#}", anyhow::Error::from(e));
+                    failed += 1;
+                    if failed == 1 {
+                        let e = anyhow::Error::from(e);
+                        tracing::warn!(
+                            "{name}: hello not received: {e:#} (further errors counted)"
+                        );
+                    }
                     std::thread::sleep(HELLO_PERIOD);
                 }
             }
+        }
+        if failed > 1 {
+            tracing::warn!("{name}: {failed} receive errors on the hellos in all");
         }
     }
 

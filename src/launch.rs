@@ -115,7 +115,8 @@ pub fn run_processes_watched(
         // every service hears every other. On zenoh the logger first (it listens, the others
         // connect to it), then the others one at a time, each once the one before is READY:
         // sessions joining the mesh together left now and then a link of the logger's that
-        // never carried hellos (fleets of 8 and more; BENCHMARKS.md, Fleets).
+        // never carried hellos (fleets of 8 and more; BENCHMARKS.md, Fleets): most likely the
+        // greeter deadlock mended in handshake.rs, kept as it costs little.
         let zenoh = o.transport == Transport::Zenoh;
         let (first, rest) = ServiceKind::ALL.split_at(usize::from(zenoh));
         let mut group = |kinds: &[ServiceKind], port: u16| -> Result<()> {
