@@ -8,7 +8,7 @@ use crate::services::{self, Job};
 use anyhow::{anyhow, bail, Result};
 use flatflow_bus::{Bus, Publisher};
 use flatflow_bus_iceoryx2::{IceoryxBus, IceoryxOptions};
-use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
+use flatflow_bus_zenoh::{Mode, ZenohBus, ZenohOptions};
 use flatflow_core::config::RunConfig;
 use flatflow_msgs::{topics, Hello};
 use flatflow_service::{Go, ServiceOptions, HANDSHAKE_LIMIT};
@@ -83,8 +83,32 @@ pub fn run_service(
             }
             served
         }
-        Transport::Zenoh => serve(&ZenohBus::open(&o.zenoh)?, kind, cfg, o, stop),
+        Transport::Zenoh => {
+            let bus = ZenohBus::open(&o.zenoh)?;
+            let served = serve(&bus, kind, cfg, o, stop);
+            if served.is_ok() && kind != ServiceKind::Logger && o.zenoh.mode == Mode::Peer {
+                outlive_logger(&bus, o.service.timeout, stop);
+            }
+            served
+        }
         Transport::Inproc => bail!("the inproc transport joins threads of one process; a service process needs iceoryx2 or zenoh"),
+    }
+}
+
+/// Keeps a peer's session open after its report until the logger's is gone, `limit` at most:
+/// a closing zenoh link drops what its peer has not read yet, and a logger behind lost the
+/// reports of peers that closed (BENCHMARKS.md, Fleets). Behind a router (client mode) the
+/// link ends at the router, not at the logger: clients do not wait.
+fn outlive_logger(bus: &ZenohBus, limit: Duration, stop: &AtomicBool) {
+    match bus.wait_until_gone(ServiceKind::Logger.name(), limit, stop) {
+        Ok(true) => {}
+        Ok(false) => {
+            tracing::info!("the logger still runs {limit:?} after this service's report; closing")
+        }
+        Err(e) => tracing::warn!(
+            "cannot tell whether the logger is gone: {:#}",
+            anyhow::Error::from(e)
+        ),
     }
 }
 

@@ -508,3 +508,74 @@ fn trace_realtime_walks_each_tick_back_to_its_measurement() {
         "{parts} against {total}:\n{all}"
     );
 }
+
+/// A logger that lags at the end (stopped for 3 s from 2 s before the flight's last tick, so
+/// that a backlog fills its links) still records every report: over zenoh a peer keeps its
+/// session open until the logger's token is gone, since a closing link drops what its peer has
+/// not read yet (ARCHITECTURE.md, Clocks and the lock-step protocol). Without that, such a
+/// flight lost the reference's and the shaper's reports every time (stopped 1.1 s or more
+/// before the end; from 0.9 s on, not).
+#[test]
+fn a_logger_that_lags_at_the_end_still_gets_every_report_over_zenoh() {
+    let choice = flatflow::setup::RunChoice {
+        controller: Some(ControllerKind::Fmpc),
+        constrained: Some(true),
+        trajectory: "1".into(),
+        ..Default::default()
+    };
+    let cfg = flatflow::setup::build(&choice).unwrap();
+    let trajectory = flatflow::services::trajectory(&cfg).unwrap();
+    let flight_s = cfg.run_ticks(trajectory.duration_s()) as f64 / cfg.controller.rate_hz;
+    let dir = tmp();
+    let (bag, logs) = (dir.path().join("lag.mcap"), dir.path().join("logs"));
+    let mut run = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))
+        .args([
+            "run",
+            "--realtime",
+            "--transport",
+            "zenoh",
+            "--trajectory",
+            "1",
+        ])
+        .args(["--constrained", "--bag", bag.to_str().unwrap(), "--logs"])
+        .arg(&logs)
+        .env("RUST_LOG", "warn,flatflow=info,flatflow_plant=info")
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let plant_log = || std::fs::read_to_string(logs.join("plant.stderr")).unwrap_or_default();
+    let tick0 = |log: String| -> Option<f64> {
+        let at = log.split("tick 0 at unix time ").nth(1)?;
+        at.split(' ').next()?.parse().ok()
+    };
+    let mut t0 = None;
+    for _ in 0..1200 {
+        t0 = tick0(plant_log());
+        if t0.is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let t0 = t0.expect("the plant's flight starts within 60 s");
+    let logger = children_of(run.id())
+        .into_iter()
+        .map(|(pid, _, _)| pid)
+        .find(|&pid| service_of(pid) == "logger")
+        .expect("the logger runs");
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH);
+    let lag_in = t0 + flight_s - 2.0 - now.unwrap().as_secs_f64();
+    std::thread::sleep(Duration::from_secs_f64(lag_in.max(0.0)));
+    assert!(
+        !plant_log().contains("flight over"),
+        "the logger stops first"
+    );
+    run_ok("kill", &["-STOP", &logger.to_string()]);
+    std::thread::sleep(Duration::from_secs(3));
+    run_ok("kill", &["-CONT", &logger.to_string()]);
+    assert!(run.wait().unwrap().success(), "the flight ends well");
+    let reports = Bag::open(&bag).unwrap().decode(&topics::REPORT).unwrap();
+    let mut from: Vec<String> = reports.iter().map(|r| r.service().to_string()).collect();
+    from.sort();
+    let all = ["controller", "estimator", "plant", "reference", "shaper"];
+    assert_eq!(from, all, "every report recorded");
+}

@@ -6,6 +6,8 @@
 use crate::backend_err;
 use flatflow_bus::BusError;
 use std::collections::BTreeSet;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Subscriber;
@@ -26,6 +28,42 @@ pub(crate) fn declare(session: &Session, key: String) -> Result<LivelinessToken,
         .declare_token(key.clone())
         .wait()
         .map_err(|e| backend_err(format!("liveliness token {key}"), e))
+}
+
+/// How often [`wait_gone`] looks at its stop flag.
+const STOP_POLL: Duration = Duration::from_millis(100);
+
+/// Waits until the token `key` is withdrawn: true once it is gone or if nobody holds it;
+/// false once `limit` passed with it still there, or `stop` was set. The subscriber is
+/// declared before the query, so a token withdrawn while the query runs is seen.
+pub(crate) fn wait_gone(
+    session: &Session,
+    key: &str,
+    limit: Duration,
+    stop: &AtomicBool,
+) -> Result<bool, BusError> {
+    let deadline = Instant::now() + limit;
+    let err = |e: zenoh::Error| backend_err(format!("liveliness of {key}"), e);
+    let changes = (session.liveliness().declare_subscriber(key).wait()).map_err(err)?;
+    let replies = (session.liveliness().get(key).timeout(limit).wait()).map_err(err)?;
+    // The query ends (its channel closes) once every holder has answered.
+    let mut held = false;
+    while let Ok(Some(reply)) = replies.recv_deadline(deadline) {
+        held |= reply.result().is_ok();
+    }
+    if !held {
+        return Ok(true);
+    }
+    while !stop.load(Ordering::SeqCst) {
+        let slice = deadline.min(Instant::now() + STOP_POLL);
+        match changes.recv_deadline(slice).map_err(err)? {
+            Some(s) if s.kind() == SampleKind::Delete => return Ok(true),
+            Some(_) => {}
+            None if Instant::now() >= deadline => return Ok(false),
+            None => {}
+        }
+    }
+    Ok(false)
 }
 
 /// The set of live service tokens, kept up to date from zenoh's liveliness samples.

@@ -54,7 +54,9 @@ pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
 
 use flatflow_bus::{Bus, BusError};
 use flatflow_msgs::{topics, Message, Topic};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::time::Duration;
 use zenoh::{Session, Wait};
 
 #[cfg(doc)]
@@ -117,6 +119,23 @@ impl ZenohBus {
     /// Watches the liveliness tokens of every namespace's services.
     pub fn watch_alive(&self) -> Result<AliveWatch, BusError> {
         AliveWatch::new(&self.session)
+    }
+
+    /// Waits until `service`'s liveliness token in this bus's namespace is gone (its session
+    /// closed or lost): true then, or at once if no session holds it; false after `limit` with
+    /// it still there, or once `stop` is set.
+    pub fn wait_until_gone(
+        &self,
+        service: &str,
+        limit: Duration,
+        stop: &AtomicBool,
+    ) -> Result<bool, BusError> {
+        alive::wait_gone(
+            &self.session,
+            &alive::token_key(&self.prefix, service),
+            limit,
+            stop,
+        )
     }
 
     /// The zenoh session (for raw puts, diagnostics).

@@ -6,7 +6,8 @@ use flatflow_bus::conformance::unique_namespace as namespace;
 use flatflow_bus::{Bus, Publisher, RawSubscriber, Subscriber};
 use flatflow_bus_zenoh::{Mode, ZenohBus, ZenohOptions};
 use flatflow_msgs::{encode, topics, Clock, Command};
-use std::time::Duration;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
 use zenoh::Wait;
 
 const WAIT: Duration = Duration::from_secs(5);
@@ -209,4 +210,45 @@ fn burst_across_sessions_arrives_whole() {
     for t in 0..200 {
         assert_eq!(sub.recv_timeout(WAIT).unwrap().map(|c| c.tick), Some(t));
     }
+}
+
+/// What a peer keeps its session open for after its report: the logger's token. Nobody's
+/// token: no wait; a token held: still held at the limit; the holder closed: gone.
+#[test]
+fn a_peer_can_wait_for_the_logger_to_be_gone() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let namespace = namespace();
+    let logger = ZenohBus::open(&ZenohOptions {
+        listen: vec![endpoint.clone()],
+        namespace: namespace.clone(),
+        alive_as: Some("logger".into()),
+        ..Default::default()
+    })
+    .unwrap();
+    let peer = ZenohBus::open(&ZenohOptions {
+        connect: vec![endpoint],
+        namespace: namespace.clone(),
+        ..Default::default()
+    })
+    .unwrap();
+    static STOP: AtomicBool = AtomicBool::new(false);
+    assert!(peer.wait_until_gone("shaper", WAIT, &STOP).unwrap());
+    // Once the peer has heard of the token, it is held at the limit.
+    let key = flatflow_bus_zenoh::alive_key(&namespace, "logger").unwrap();
+    let mut watch = peer.watch_alive().unwrap();
+    let heard_by = Instant::now() + WAIT;
+    while !watch.update().contains(&key) && Instant::now() < heard_by {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        watch.update().contains(&key),
+        "the peer never heard of {key}"
+    );
+    let short = Duration::from_millis(300);
+    assert!(!peer.wait_until_gone("logger", short, &STOP).unwrap());
+    // A waiter under way sees the logger's session close (not the 10 s limit).
+    let waiter = std::thread::spawn(move || peer.wait_until_gone("logger", 2 * WAIT, &STOP));
+    std::thread::sleep(Duration::from_millis(500));
+    drop(logger);
+    assert!(waiter.join().unwrap().unwrap());
 }
