@@ -37,6 +37,7 @@ from flatflow_client import (
     RunConfig,
     add_bus_arguments,
     open_bus,
+    warn,
 )
 
 #: Gravity, m/s^2 (``G`` in crates/core/src/params.rs; not part of the run file).
@@ -174,6 +175,8 @@ def fly(args, cfg: RunConfig) -> int:
                     raise Silent(f"no clock within {waited:.3f} s (is the plant running?)")
                 if c.phase == PHASE_END:
                     ep.report(c.header.stamp_ns)
+                    if bus.mode == "peer" and not bus.outlive("logger", args.timeout):
+                        warn(f"the logger still runs {args.timeout} s after the report; closing")
                     return cmd_pub.published
                 tick, stamp = int(c.tick), int(c.header.stamp_ns)
                 flat = flat_sub.recv_matching(args.timeout, lambda f: f.header.stamp_ns >= stamp)

@@ -90,6 +90,7 @@ class Bus:
         alive_as: str | None = None,
     ) -> None:
         self.codec = codec
+        self.mode = mode
         self.namespace = check_namespace(namespace)
         self.session = zenoh.open(zenoh_config(mode, connect, listen))
         self._subscribers: list[Subscriber] = []
@@ -113,9 +114,30 @@ class Bus:
         sample is dropped, for the hellos)."""
         return Subscriber(self, topic, Checker(topic, run) if checked else None, block)
 
+    def outlive(self, service: str, timeout: float) -> bool:
+        """Keeps the session open until ``service``'s liveliness token is gone (at once if
+        nobody holds it), ``timeout`` seconds at most; True if it is gone. A peer calls it
+        with ``"logger"`` after its report: a closing link drops what a logger that lags has
+        not read yet (ARCHITECTURE.md, Clocks and the lock-step protocol)."""
+        key = registry.alive_key(self.namespace, service)
+        gone = threading.Event()
+
+        def on_change(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.DELETE:
+                gone.set()
+
+        # Declared before the query, so that a token withdrawn meanwhile is seen.
+        changes = self.session.liveliness().declare_subscriber(key, on_change)
+        try:
+            replies = self.session.liveliness().get(key, timeout=timeout)
+            held = any(reply.ok is not None for reply in replies)
+            return not held or gone.wait(timeout)
+        finally:
+            changes.undeclare()
+
     def close(self) -> None:
-        """Undeclares every subscriber and the token, then closes the session (which sends
-        what is queued: the report gets out)."""
+        """Undeclares every subscriber and the token, then closes the session (zenoh drains
+        each link for a keep-alive period at most: see :meth:`outlive`)."""
         for sub in self._subscribers:
             sub.undeclare()
         if self._token is not None:
