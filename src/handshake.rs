@@ -12,7 +12,7 @@
 
 use anyhow::{bail, Result};
 use flatflow_bus::{Bus, Publisher, Subscriber};
-use flatflow_msgs::{service_bit, topics, Hello, ServiceKind};
+use flatflow_msgs::{topics, Hello, ServiceKind};
 use flatflow_service::Go;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -32,8 +32,6 @@ const LISTEN_POLL: Duration = Duration::from_millis(20);
 /// What the hellos heard so far say.
 #[derive(Debug, Clone, Default)]
 struct Hearing {
-    /// A bit for every service heard from.
-    heard: u8,
     /// What each service heard, by its last hello.
     theirs: BTreeMap<ServiceKind, u8>,
     /// The plant said go.
@@ -43,15 +41,19 @@ struct Hearing {
 }
 
 impl Hearing {
+    /// A bit for every service heard from.
+    fn heard(&self) -> u8 {
+        self.theirs.keys().fold(0, |m, k| m | k.bit())
+    }
+
     fn hear(&mut self, h: &Hello) {
-        let before = (self.heard, self.go);
-        self.heard |= service_bit(h.service());
-        self.go |= h.service() == ServiceKind::Plant.name() && h.go == 1;
+        let go = h.service() == ServiceKind::Plant.name() && h.go == 1;
         let theirs = match h.service().parse::<ServiceKind>() {
             Ok(k) => self.theirs.insert(k, h.heard) != Some(h.heard),
             Err(_) => false,
         };
-        if theirs || before != (self.heard, self.go) {
+        if theirs || (go && !self.go) {
+            self.go |= go;
             self.version += 1;
         }
     }
@@ -159,7 +161,7 @@ fn greet_until_heard<P: Publisher<Hello>>(
     // Whether hearing its own hellos or not, a service needs to hear all the others.
     let covers = |mask: u8, k: ServiceKind| (mask | k.bit()) & all == all;
     let done = |h: &Hearing| {
-        covers(h.heard, ServiceKind::Plant)
+        covers(h.heard(), ServiceKind::Plant)
             && expect
                 .iter()
                 .all(|&k| h.theirs.get(&k).is_some_and(|&m| covers(m, k)))
@@ -174,14 +176,14 @@ fn greet_until_heard<P: Publisher<Hello>>(
         }
         if now >= next_greeting {
             greet.publish(Hello {
-                heard: hearing.heard,
+                heard: hearing.heard(),
                 ..Hello::from(ServiceKind::Plant.name())
             })?;
             next_greeting = now + HELLO_PERIOD;
         }
         hearing = ear.wait_past(hearing.version, next_greeting);
     }
-    Ok(hearing.heard)
+    Ok(hearing.heard())
 }
 
 /// What the handshake still lacks: services never heard, and who has not heard whom.
@@ -206,7 +208,7 @@ fn unheard(expect: &[ServiceKind], hearing: &Hearing, all: u8) -> String {
             (missing != 0).then(|| format!("{} has not heard {:?}", k.name(), names(missing)))
         })
         .collect();
-    let plant_missing = all & !ServiceKind::Plant.bit() & !hearing.heard;
+    let plant_missing = all & !ServiceKind::Plant.bit() & !hearing.heard();
     if plant_missing != 0 && silent.is_empty() {
         lacks.push(format!("plant has not heard {:?}", names(plant_missing)));
     }
@@ -270,7 +272,7 @@ fn greet_until_go<P: Publisher<Hello>>(ear: &Ear, publ: &mut P, name: &str) {
     let mut hearing = ear.lock().clone();
     while !hearing.go && !ear.stop.load(Ordering::SeqCst) {
         let hello = Hello {
-            heard: hearing.heard,
+            heard: hearing.heard(),
             ..Hello::from(name)
         };
         if let Err(e) = publ.publish(hello) {
@@ -283,11 +285,11 @@ fn greet_until_go<P: Publisher<Hello>>(ear: &Ear, publ: &mut P, name: &str) {
         };
         // Until the next period, or at once when someone new was heard (or the go).
         let deadline = Instant::now() + period;
-        let heard = hearing.heard;
+        let heard = hearing.heard();
         loop {
             hearing = ear.wait_past(hearing.version, deadline);
             let stopped = ear.stop.load(Ordering::SeqCst);
-            if hearing.heard != heard || hearing.go || stopped || Instant::now() >= deadline {
+            if hearing.heard() != heard || hearing.go || stopped || Instant::now() >= deadline {
                 break;
             }
         }

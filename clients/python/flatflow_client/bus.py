@@ -120,6 +120,7 @@ class Bus:
         with ``"logger"`` after its report: a closing link drops what a logger that lags has
         not read yet (ARCHITECTURE.md, Clocks and the lock-step protocol)."""
         key = registry.alive_key(self.namespace, service)
+        deadline = time.monotonic() + timeout
         gone = threading.Event()
 
         def on_change(sample: zenoh.Sample) -> None:
@@ -131,7 +132,7 @@ class Bus:
         try:
             replies = self.session.liveliness().get(key, timeout=timeout)
             held = any(reply.ok is not None for reply in replies)
-            return not held or gone.wait(timeout)
+            return not held or gone.wait(max(deadline - time.monotonic(), 0.0))
         finally:
             changes.undeclare()
 
