@@ -21,9 +21,6 @@ x-realtime: &realtime
   environment:
     FLATFLOW_REALTIME: "true"
     FLATFLOW_RT_PRIORITY: ${FLATFLOW_RT_PRIORITY:-50}
-    # The plant acts on it (the others accept and ignore it): keep the CPUs awake from this
-    # many µs before each tick until its command (`--keep-awake-us`); 0, the default, is off.
-    FLATFLOW_KEEP_AWAKE_US: ${FLATFLOW_KEEP_AWAKE_US:-0}
 
 services:
   router: *realtime

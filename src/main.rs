@@ -8,7 +8,7 @@ use std::process::ExitCode;
 fn main() -> ExitCode {
     restore_sigpipe();
     let args = cli::Cli::parse();
-    cli::init_tracing(args.verbose, args.is_secure_router());
+    flatflow_runtime::logging::init(args.verbose, args.is_secure_router());
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

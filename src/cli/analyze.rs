@@ -2,7 +2,9 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use flatflow_analysis::{analyze_bag, write_json, write_report, AnalyzeOptions};
+use flatflow_analysis::{
+    analyze_bag, metrics_table, realtime_table, write_json, write_report, AnalyzeOptions,
+};
 use std::path::PathBuf;
 
 /// RMS error (eq. 32) of recorded flights, with a markdown report and plots.
@@ -36,20 +38,9 @@ pub fn main(a: AnalyzeArgs) -> Result<()> {
         let m: Vec<_> = runs.iter().map(|r| &r.metrics).collect();
         println!("{}", serde_json::to_string_pretty(&m)?);
     } else {
-        println!(
-            "{:<24} {:<10} {:>5} {:>10} {:>10} {:>10}",
-            "method", "trajectory", "seed", "rms@7Hz", "rms(all)", "max"
-        );
-        for r in &runs {
-            let m = &r.metrics;
-            let cut = if m.truncated { " (truncated bag)" } else { "" };
-            println!(
-                "{:<24} {:<10} {:>5} {:>10.4} {:>10.4} {:>10.4}{cut}",
-                m.label, m.trajectory, m.seed, m.rms_7hz, m.rms_all, m.max_error
-            );
-        }
-        for r in runs.iter().filter(|r| r.metrics.realtime.is_some()) {
-            print_realtime(&r.metrics);
+        print!("{}", metrics_table(runs.iter().map(|r| &r.metrics)));
+        for t in runs.iter().filter_map(|r| realtime_table(&r.metrics)) {
+            print!("{t}");
         }
     }
     if let Some(dir) = a.out {
@@ -58,24 +49,4 @@ pub fn main(a: AnalyzeArgs) -> Result<()> {
         eprintln!("report: {}", report.display());
     }
     Ok(())
-}
-
-/// The per-hop timing of a real-time run: p50 / p99 / max, and the mean over the slowest 1 %
-/// of ticks (by end to end), which says where their time went.
-fn print_realtime(m: &flatflow_analysis::RunMetrics) {
-    let Some(t) = &m.realtime else { return };
-    println!(
-        "\nreal time, {} on {} (seed {}): {} ticks, {} with their own command applied within the tick, {} on the failsafe; jitter p99 {:.3} ms",
-        m.label, m.trajectory, m.seed, t.ticks, t.measured_ticks, t.failsafe_ticks, t.jitter_p99_ms
-    );
-    println!(
-        "{:<12} {:>10} {:>10} {:>10} {:>12}",
-        "hop (ms)", "p50", "p99", "max", "slowest 1 %"
-    );
-    for (hop, h) in &t.hops {
-        println!(
-            "{hop:<12} {:>10.3} {:>10.3} {:>10.3} {:>12.3}",
-            h.p50_ms, h.p99_ms, h.max_ms, h.slowest_mean_ms
-        );
-    }
 }

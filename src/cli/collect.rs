@@ -5,12 +5,9 @@ use super::Bar;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use flatflow_learn::dataset::StateSource;
-use flatflow_runtime::collect::{write_dataset, Collection};
-use std::path::{Path, PathBuf};
-use std::time::Instant;
-
-/// Tuples of the paper's data set (Section 5.2).
-const PAPER_TUPLES: usize = 12_332;
+use flatflow_runtime::collect::Collection;
+use flatflow_runtime::flight::Progress;
+use std::path::PathBuf;
 
 /// Where the reached flat state of a tuple comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -66,29 +63,8 @@ pub fn main(a: CollectArgs) -> Result<()> {
         StateArg::True => StateSource::True,
         StateArg::Estimator => StateSource::Estimator,
     };
-    collect(&c, source, &a.out, !a.extract_only)
-}
-
-/// Flies `c` (if `fly`), extracts the data set from its bags into `out`, and says so.
-pub fn collect(c: &Collection, source: StateSource, out: &Path, fly: bool) -> Result<()> {
-    let start = Instant::now();
-    if fly {
-        c.fly_all(&mut Bar::new("flights"))?;
-    }
-    let fly_s = start.elapsed().as_secs_f64();
-    let ds = c.extract(source, &mut |ex| {
-        let bag = ex.bag.display();
-        println!(
-            "{bag:<40} {:>6} tuples  {:>3} ticks skipped",
-            ex.tuples, ex.skipped
-        );
-    })?;
-    write_dataset(&ds, out)?;
-    println!(
-        "{} tuples -> {} (paper: {PAPER_TUPLES}); flights {fly_s:.1} s, total {:.1} s",
-        ds.len(),
-        out.display(),
-        start.elapsed().as_secs_f64()
-    );
+    let mut bar = (!a.extract_only).then(|| Bar::new("flights"));
+    let progress = bar.as_mut().map(|b| b as &mut dyn Progress);
+    c.collect(source, &a.out, progress, &mut |line| println!("{line}"))?;
     Ok(())
 }

@@ -5,10 +5,10 @@ use super::service::TransportArg;
 use super::Bar;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use flatflow_analysis::{report_runs, ReportOptions, RunAnalysis};
+use flatflow_analysis::{report_runs, ReportOptions};
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_runtime::grid;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A method of the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -96,46 +96,23 @@ pub struct ExperimentArgs {
     pub flight: FlightArgs,
 }
 
-const PAPER_NOTES: &str = "The paper reports (Section 5.3): FMPC about 35 % better than PD on average; \
-PD and FMPC unable to track trajectory 3 (inputs beyond the vehicle's limits); FMPC+DNN and FMPC+DenseNet \
-59 % and 62 % better than PD and 37 % and 41 % better than FMPC on trajectories 1-2; DenseNet 3-4 % better \
-than the DNN on trajectories 1-2 and about 11 % on trajectory 3.";
-
-/// Flies the grid; returns the bags in run order.
-pub fn fly_grid(a: &ExperimentArgs) -> Result<Vec<PathBuf>> {
+/// Runs the grid and writes its report.
+pub fn main(a: ExperimentArgs) -> Result<()> {
     let methods: Vec<grid::Method> = a.methods.iter().map(|&m| m.into()).collect();
     let cells = grid::cells(&methods, &a.trajectories, a.trials, &a.extra_models);
     let how = a.flight.flying(a.transport)?;
-    let choice = a.flight.choice();
-    Ok(grid::fly_grid(
-        &choice,
+    let bags = grid::fly_grid(
+        &a.flight.choice(),
         &cells,
         &a.bags,
         &how,
         &mut Bar::new("runs"),
-    )?)
-}
-
-/// Analyzes the bags, writes the report into `out` and says where it is.
-pub fn report(
-    bags: &[PathBuf],
-    out: &Path,
-    title: &str,
-    notes: &str,
-    opts: &ReportOptions,
-) -> Result<Vec<RunAnalysis>> {
-    let (runs, report) = report_runs(bags, out, title, notes, opts)?;
-    println!("report: {}", report.display());
-    Ok(runs)
-}
-
-/// Runs the grid and writes its report.
-pub fn main(a: ExperimentArgs) -> Result<()> {
-    let bags = fly_grid(&a)?;
+    )?;
     let opts = ReportOptions {
         figure_methods: a.figure_methods.clone(),
         ..Default::default()
     };
-    report(&bags, &a.out, &a.title, PAPER_NOTES, &opts)?;
+    let (_, report) = report_runs(&bags, &a.out, &a.title, grid::PAPER_NOTES, &opts)?;
+    println!("report: {}", report.display());
     Ok(())
 }

@@ -2,8 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use flatflow_runtime::fleet::{fly_watched, status_line, FleetOptions};
-use std::io::IsTerminal;
+use flatflow_runtime::fleet::{fly_watched, FleetOptions, StatusPrinter};
 use std::path::PathBuf;
 
 /// Arguments of `flatflow fleet`.
@@ -32,25 +31,9 @@ pub fn main(a: FleetArgs) -> Result<()> {
         run_args: a.run,
         out_dir: a.out,
     };
-    let tty = std::io::stderr().is_terminal();
-    let mut calls = 0u64;
-    let report = fly_watched(&options, |live| {
-        calls += 1;
-        // One updated line on a terminal, a line every 5 s elsewhere; none with --json.
-        if !a.json
-            && live.iter().any(Option::is_some)
-            && (tty || calls.is_multiple_of(flatflow_liveview::QUIET_EVERY))
-        {
-            let line = status_line(live);
-            match tty {
-                true => eprint!("\r\x1b[K{line}"),
-                false => eprintln!("{line}"),
-            }
-        }
-    })?;
-    if tty && !a.json {
-        eprintln!();
-    }
+    let mut status = StatusPrinter::new(a.json);
+    let report = fly_watched(&options, |live| status.show(live))?;
+    status.end();
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -1,10 +1,8 @@
 //! `flatflow identify`.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
-use flatflow_core::ident::{identify, IdentSettings};
-use flatflow_core::params::{ModelParams, VehicleParams};
-use flatflow_runtime::setup::default_config_dir;
+use flatflow_runtime::identify::{default_model_path, identify_vehicle};
 use std::path::PathBuf;
 
 /// Step commands on the simulated vehicle; fits tau_z, tau_phi, tau_theta (paper Section 5.1).
@@ -23,44 +21,13 @@ pub struct IdentifyArgs {
 
 /// Runs the identification and writes the model file.
 pub fn main(a: IdentifyArgs) -> Result<()> {
-    let dir = default_config_dir();
-    let vpath = a
-        .vehicle
-        .unwrap_or_else(|| dir.join("vehicles/ardrone.toml"));
-    let vehicle = VehicleParams::load(&vpath)?;
-    let id = identify(
-        &vehicle,
-        &IdentSettings {
-            seed: a.seed,
-            ..Default::default()
-        },
-    );
-    let paper = ModelParams::PAPER;
-    println!("channel   fitted tau [s]   paper [s]   fit RMS residual   observed gain");
-    for (name, fit, p) in [
-        ("z", id.z, paper.tau_z),
-        ("phi", id.phi, paper.tau_phi),
-        ("theta", id.theta, paper.tau_theta),
-    ] {
-        println!(
-            "{name:<9} {:>14.3} {:>11.1} {:>18.4} {:>15.3}",
-            fit.tau, p, fit.rms_residual, fit.observed_gain
-        );
-    }
-    let m = id.model();
-    let text = format!(
-        "# Written by `flatflow identify --seed {}` from {}.\n# First-order fits of step responses; the paper identified 1.0 / 2.4 / 2.4.\n{}",
-        a.seed,
-        vpath.display(),
-        toml::to_string(&m)?
-    );
+    let id = identify_vehicle(a.vehicle.as_deref(), a.seed)?;
+    print!("{}", id.table());
     match a.out.as_deref() {
-        Some("-") => print!("{text}"),
+        Some("-") => print!("{}", id.model_file()?),
         out => {
-            let path = out
-                .map(PathBuf::from)
-                .unwrap_or_else(|| dir.join("model.toml"));
-            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+            let path = out.map_or_else(default_model_path, PathBuf::from);
+            id.write_model(&path)?;
             println!("model written to {}", path.display());
         }
     }

@@ -1,6 +1,7 @@
 //! Command-line interface: one file per subcommand.
 
 mod analyze;
+mod bench;
 mod collect;
 mod experiment;
 mod fleet;
@@ -22,7 +23,6 @@ mod view;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use flatflow_runtime::flight::Progress;
 
 /// Flatness-based MPC for a simulated quadcopter, as a pipeline of services recorded to MCAP.
 #[derive(Debug, Parser)]
@@ -85,6 +85,8 @@ enum Command {
     /// Training-seed study (needs the `lab` feature).
     #[cfg(not(feature = "lab"))]
     Seeds(LabOnly),
+    /// Benchmarks: flights as users run them, written as JSON, SVG and BENCHMARKS.md tables.
+    Bench(flatflow_bench::BenchArgs),
 }
 
 /// A lab subcommand in a binary built without the `lab` feature: its arguments, unread.
@@ -104,46 +106,7 @@ fn lab_only(command: &str) -> Result<()> {
     )
 }
 
-/// A progress bar of flights: the runtime's [`Progress`], drawn.
-pub(crate) struct Bar(indicatif::ProgressBar);
-
-impl Bar {
-    /// An empty bar counting `unit`s (its length comes with the first flight).
-    pub(crate) fn new(unit: &str) -> Self {
-        let template = format!("{{bar:40}} {{pos}}/{{len}} {unit}  {{msg}}  [{{elapsed_precise}}]");
-        let style = indicatif::ProgressStyle::with_template(&template).expect("static template");
-        Self(indicatif::ProgressBar::new(0).with_style(style))
-    }
-}
-
-impl Progress for Bar {
-    fn start(&mut self, total: usize) {
-        self.0.set_length(total as u64);
-    }
-    fn flying(&mut self, what: &str) {
-        self.0.set_message(what.to_string());
-    }
-    fn note(&mut self, line: &str) {
-        self.0.println(line);
-    }
-    fn flown(&mut self) {
-        self.0.inc(1);
-    }
-    fn finish(&mut self) {
-        self.0.finish_with_message("flights done");
-    }
-}
-
-/// Progress said as plain lines on stdout.
-#[cfg(feature = "lab")]
-pub(crate) struct Lines;
-
-#[cfg(feature = "lab")]
-impl Progress for Lines {
-    fn note(&mut self, line: &str) {
-        println!("{line}");
-    }
-}
+pub(crate) use flatflow_runtime::progress::Bar;
 
 /// Dispatches a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
@@ -173,6 +136,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Seeds(a) => seeds::main(a),
         #[cfg(not(feature = "lab"))]
         Command::Seeds(_) => lab_only("seeds"),
+        Command::Bench(a) => bench::main(a),
     }
 }
 
@@ -181,31 +145,6 @@ impl Cli {
     pub fn is_secure_router(&self) -> bool {
         matches!(&self.command, Command::Router(r) if r.tls.is_some())
     }
-}
-
-/// Logs to stderr; warnings by default. With `hear_denials`, also hears zenoh's access
-/// control (at trace level, whatever the log level) for
-/// [`flatflow_runtime::denied::Denials::of_process`].
-pub fn init_tracing(verbose: u8, hear_denials: bool) {
-    use flatflow_runtime::denied::Denials;
-    use tracing_subscriber::layer::SubscriberExt;
-    use tracing_subscriber::util::SubscriberInitExt;
-    use tracing_subscriber::Layer;
-    let level = match verbose {
-        0 => "warn",
-        1 => "info",
-        _ => "debug",
-    };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    let log = tracing_subscriber::fmt::layer()
-        .with_writer(std::io::stderr)
-        .with_filter(filter);
-    let denials = hear_denials.then(|| Denials::of_process().layer());
-    let _ = tracing_subscriber::registry()
-        .with(log)
-        .with(denials)
-        .try_init();
 }
 
 #[cfg(test)]
@@ -232,26 +171,6 @@ mod tests {
             panic!()
         };
         assert!(a.timing.options().is_ok());
-    }
-
-    #[test]
-    fn keep_awake_other_than_zero_needs_real_time() {
-        let options = |line: &str| {
-            let cli = Cli::try_parse_from(line.split_whitespace()).unwrap();
-            let Command::Run(a) = cli.command else {
-                panic!("{line} parses as run")
-            };
-            a.timing.options()
-        };
-        let e = options("flatflow run --keep-awake-us 1000").unwrap_err();
-        assert!(e.to_string().contains("needs --realtime"), "{e}");
-        let off = options("flatflow run --keep-awake-us 0").unwrap();
-        assert!(off.realtime.is_none());
-        let on = options("flatflow run --realtime --keep-awake-us 1000").unwrap();
-        let lead = on.realtime.and_then(|r| r.keep_awake);
-        assert_eq!(lead, Some(std::time::Duration::from_micros(1000)));
-        let zero = options("flatflow run --realtime --keep-awake-us 0").unwrap();
-        assert_eq!(zero.realtime.and_then(|r| r.keep_awake), None);
     }
 
     #[test]

@@ -1,10 +1,11 @@
 //! `flatflow resim`.
 
 use super::run::ControllerArg;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
+use flatflow_core::config::ControllerKind;
 use flatflow_runtime::process::ServiceKind;
-use flatflow_runtime::resim::resim;
+use flatflow_runtime::resim::{resim, Changes};
 use std::path::PathBuf;
 
 /// Feeds a bag's recorded inputs of one service to a fresh instance and compares outputs.
@@ -34,51 +35,18 @@ pub struct ResimArgs {
 
 /// Runs the resim and prints the difference report.
 pub fn main(a: ResimArgs) -> Result<()> {
-    let kind = a
-        .controller
-        .map(flatflow_core::config::ControllerKind::from);
-    let report = resim(&a.bag, a.replace, |cfg| {
-        if let Some(k) = kind {
-            cfg.controller.kind = k;
-        }
-        if let Some(h) = a.horizon {
-            cfg.controller.fmpc.horizon = h;
-        }
-        if let Some(c) = a.constrained {
-            cfg.controller.fmpc.constrained = c;
-        }
-    })?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        println!("resim of the {} on {}", report.service, a.bag.display());
-        println!(
-            "{:<26} {:>9} {:>11} {:>10} {:>14} {:>14}",
-            "topic", "recorded", "resimulated", "identical", "first diff", "max |diff|"
-        );
-        for t in &report.topics {
-            let first = t
-                .first_difference
-                .map_or("-".to_string(), |i| i.to_string());
-            println!(
-                "{:<26} {:>9} {:>11} {:>10} {:>14} {:>14.3e}",
-                t.topic, t.recorded, t.resimulated, t.identical, first, t.max_abs_diff
-            );
-        }
-        println!(
-            "{}",
-            if report.identical() {
-                "outputs identical"
-            } else {
-                "outputs differ"
-            }
-        );
+    let changes = Changes {
+        controller: a.controller.map(ControllerKind::from),
+        horizon: a.horizon,
+        constrained: a.constrained,
+    };
+    let report = resim(&a.bag, a.replace, |cfg| changes.apply(cfg))?;
+    match a.json {
+        true => println!("{}", serde_json::to_string_pretty(&report)?),
+        false => print!("{}", report.text(&a.bag)),
     }
-    if a.expect_identical && !report.identical() {
-        bail!(
-            "the resimulated {} differs from the recording",
-            report.service
-        );
+    if a.expect_identical {
+        report.expect_identical()?;
     }
     Ok(())
 }

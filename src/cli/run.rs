@@ -3,11 +3,11 @@
 use super::service::{TimingArgs, TransportArg};
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use flatflow_analysis::report_run;
 use flatflow_core::config::RunConfig;
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use flatflow_core::trajectory::TrajectoryOptions;
-use flatflow_runtime::flight::{default_bag, fly_watched, Flying};
+use flatflow_runtime::flight::{default_bag, Flying};
+use flatflow_runtime::flown::fly_and_report;
 use flatflow_runtime::setup::{build, write_config, RunChoice};
 use flatflow_runtime::watching::Live;
 use flatflow_service::ServiceOptions;
@@ -281,70 +281,10 @@ pub fn main(a: RunArgs) -> Result<()> {
         announce: true,
         ..Flying::new(a.transport.into(), a.timing.options()?)
     };
-    let wall_s = fly_watched(&cfg, &bag, &how, &live)?;
-    let title = format!("{} on {}", cfg.label, cfg.trajectory.name);
-    let (analysis, report) = report_run(&bag, a.report.as_deref(), &title)?;
-    let ticks = analysis.metrics.controller_ticks as u64;
-    let summary = Flight {
-        bag,
-        transport: a.transport,
-        ticks,
-        sim_s: ticks as f64 / cfg.controller.rate_hz,
-        wall_s,
-    };
-    print_summary(&summary, &analysis.metrics, &report, a.json)
-}
-
-/// What is printed about a flight.
-struct Flight {
-    bag: PathBuf,
-    transport: TransportArg,
-    ticks: u64,
-    sim_s: f64,
-    wall_s: f64,
-}
-
-/// What `run` says about the transport it used and who could have joined it.
-fn transport_note(t: TransportArg) -> &'static str {
-    match t {
-        TransportArg::Inproc => "inproc (threads of this process)",
-        TransportArg::Iceoryx2 => "iceoryx2 (shared memory on this host; any process of this Unix user can join)",
-        TransportArg::Zenoh => "zenoh, plain TCP on the loopback, unauthenticated (secure mode: a router and --tls clients, README)",
-    }
-}
-
-fn print_summary(
-    s: &Flight,
-    m: &flatflow_analysis::RunMetrics,
-    report: &std::path::Path,
-    json: bool,
-) -> Result<()> {
-    if json {
-        let v = serde_json::json!({
-            "bag": s.bag, "transport": format!("{:?}", s.transport).to_lowercase(), "ticks": s.ticks, "sim_s": s.sim_s, "wall_s": s.wall_s,
-            "realtime_factor": s.sim_s / s.wall_s.max(1e-9), "metrics": m, "report": report,
-        });
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        println!("bag        {}", s.bag.display());
-        println!("transport  {}", transport_note(s.transport));
-        println!(
-            "flight     {:.1} s simulated in {:.2} s ({:.0}x real time), {} ticks",
-            s.sim_s,
-            s.wall_s,
-            s.sim_s / s.wall_s.max(1e-9),
-            s.ticks
-        );
-        println!(
-            "method     {} on {} (seed {})",
-            m.label, m.trajectory, m.seed
-        );
-        println!(
-            "RMS error  {:.4} m at 7 Hz, {:.4} m over all samples, max {:.4} m",
-            m.rms_7hz, m.rms_all, m.max_error
-        );
-        println!("fallbacks  {}", m.fallbacks);
-        println!("report     {}", report.display());
+    let flown = fly_and_report(&cfg, &bag, &how, &live, a.report.as_deref())?;
+    match a.json {
+        true => println!("{}", serde_json::to_string_pretty(&flown.json())?),
+        false => print!("{flown}"),
     }
     Ok(())
 }

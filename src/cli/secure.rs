@@ -4,9 +4,6 @@ use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
 
-/// Host names every router certificate carries: compose's service name and the loopback.
-const ROUTER_HOSTS: [&str; 3] = ["router", "localhost", "127.0.0.1"];
-
 /// Arguments of `flatflow certs`.
 #[derive(Debug, Args)]
 pub struct CertsArgs {
@@ -21,22 +18,13 @@ pub struct CertsArgs {
 
 /// Makes a CA and the identities of every service, the viewer and the router.
 pub fn certs(a: CertsArgs) -> Result<()> {
-    let hosts: Vec<&str> = ROUTER_HOSTS
-        .iter()
-        .copied()
-        .chain(a.router_host.iter().map(String::as_str))
-        .collect();
-    let mut names: Vec<(&str, &[&str])> = (flatflow_secure::identity_names().into_iter())
-        .map(|name| (name, &[][..]))
-        .collect();
-    names.push(("router", &hosts));
-    let ids = flatflow_secure::make_identities(&a.dir, &names)
+    let names = flatflow_secure::make_pipeline_identities(&a.dir, &a.router_host)
         .with_context(|| format!("making identities in {}", a.dir.display()))?;
     println!(
         "made a CA and {} identities in {} ({})",
-        ids.len(),
+        names.len(),
         a.dir.display(),
-        names.iter().map(|n| n.0).collect::<Vec<_>>().join(", ")
+        names.join(", ")
     );
     Ok(())
 }

@@ -6,8 +6,8 @@ use clap::{Args, ValueEnum};
 use flatflow_bus_zenoh::{Mode, ZenohOptions};
 use flatflow_runtime::endpoint::Endpoint;
 use flatflow_runtime::process::{ServiceKind, Transport};
-use flatflow_runtime::service::{serve, tls_of, Serving};
-use flatflow_service::{Realtime, ServiceOptions};
+use flatflow_runtime::service::{serve, tls_of, Serving, Timing};
+use flatflow_service::ServiceOptions;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -134,45 +134,19 @@ pub struct TimingArgs {
     #[arg(long, env = "FLATFLOW_RT_PRIORITY", requires = "realtime",
           value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
-    /// Real time, the plant only: keep every CPU awake (a SCHED_IDLE spinner on each) from
-    /// this many microseconds before each tick's measurement until the tick's command
-    /// arrives, or a quarter tick period (5 ms at most) after the measurement, so that no hop
-    /// waits for a halted CPU (ARCHITECTURE.md, "Idle CPUs in a virtual machine"). 0 is off,
-    /// as when not given (compose passes 0 for an unset variable).
-    #[arg(long, env = "FLATFLOW_KEEP_AWAKE_US", value_name = "US",
-          value_parser = clap::value_parser!(u32).range(0..=100_000))]
-    pub keep_awake_us: Option<u32>,
 }
 
 impl TimingArgs {
     /// The service options these arguments describe.
     pub fn options(&self) -> Result<ServiceOptions> {
-        let within = |what: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(v)
-            } else {
-                Err(anyhow::anyhow!(
-                    "{what} must be between {lo} and {hi}, not {v}"
-                ))
-            }
+        let timing = Timing {
+            timeout_s: self.timeout,
+            realtime: self.realtime,
+            speed: self.speed,
+            max_command_age_ticks: self.max_command_age,
+            priority: self.rt_priority,
         };
-        // Checked here, not by clap's `requires`: a 0 (off) must pass without --realtime.
-        let keep_awake = self.keep_awake_us.filter(|&us| us > 0);
-        if keep_awake.is_some() && !self.realtime {
-            anyhow::bail!("--keep-awake-us (FLATFLOW_KEEP_AWAKE_US) other than 0 needs --realtime");
-        }
-        let timeout = within("--timeout (s)", self.timeout, 0.1, 3600.0)?;
-        let speed = within("--speed", self.speed, 0.01, 1000.0)?;
-        Ok(ServiceOptions {
-            timeout: Duration::from_secs_f64(timeout),
-            realtime: self.realtime.then_some(Realtime {
-                speed,
-                max_command_age_ticks: self.max_command_age,
-                priority: self.rt_priority,
-                keep_awake: keep_awake.map(|us| Duration::from_micros(u64::from(us))),
-            }),
-            run: None, // the registry's builder fills in the run's facts
-        })
+        Ok(timing.options()?)
     }
 }
 

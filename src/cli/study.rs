@@ -1,15 +1,14 @@
 //! `flatflow study FILE`: the experiment grid repeated under several conditions (wind, other
 //! vehicles), one report per condition and a summary table.
 
-use super::experiment::{report, Method};
+use super::experiment::Method;
 use super::run::FlightArgs;
 use super::service::TransportArg;
 use super::Bar;
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use flatflow_analysis::{write_study_summary, ConditionRuns, ReportOptions, StudyHeading};
 use flatflow_runtime::grid;
-use flatflow_runtime::study::StudyFile;
+use flatflow_runtime::study::{Study, StudyFile};
 use std::path::PathBuf;
 
 /// `flatflow study` options.
@@ -54,37 +53,23 @@ pub fn main(a: StudyArgs) -> Result<()> {
     let methods = methods(&file.methods)?;
     let conditions = file.chosen(&a.only, &a.file)?;
     let trials = a.trials.unwrap_or(file.trials);
-    let cells = grid::cells(&methods, &file.trajectories, trials, &file.extra_models);
-    let (base, how) = (a.flight.choice(), a.flight.flying(a.transport)?);
+    let study = Study {
+        cells: grid::cells(&methods, &file.trajectories, trials, &file.extra_models),
+        file: &file,
+        base: a.flight.choice(),
+        how: a.flight.flying(a.transport)?,
+        bags: a.bags.clone(),
+        out: a.out.clone(),
+        xy_plots: a.xy_plots,
+    };
     let mut done = Vec::new();
     for c in conditions {
         println!("condition {}: {}", c.name, c.note);
-        let bags = grid::fly_grid(
-            &c.apply(&base),
-            &cells,
-            &a.bags.join(&c.name),
-            &how,
-            &mut Bar::new("runs"),
-        )?;
-        let title = format!("{}: {}", c.name, file.description);
-        let opts = ReportOptions {
-            no_xy_plots: !a.xy_plots,
-            figure_methods: Vec::new(),
-        };
-        let runs = report(&bags, &a.out.join(&c.name), &title, &c.note, &opts)?;
-        done.push(ConditionRuns {
-            name: c.name.clone(),
-            note: c.note.clone(),
-            runs: runs.into_iter().map(|r| r.metrics).collect(),
-        });
+        let (runs, report) = study.fly(c, &mut Bar::new("runs"))?;
+        println!("report: {}", report.display());
+        done.push(runs);
     }
-    let path = a.out.join("summary.md");
-    let heading = StudyHeading {
-        description: &file.description,
-        command: &format!("flatflow study {}", a.file.display()),
-        transport: &format!("{:?}", a.transport),
-    };
-    write_study_summary(&path, &heading, &done)?;
+    let path = study.summary(&done, &format!("flatflow study {}", a.file.display()))?;
     println!("summary: {}", path.display());
     Ok(())
 }

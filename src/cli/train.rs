@@ -4,8 +4,7 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 use flatflow_learn::train::TrainConfig;
 use flatflow_learn::Arch;
-use flatflow_runtime::lab::{read_dataset, train_and_save};
-use indicatif::{ProgressBar, ProgressStyle};
+use flatflow_runtime::lab::{read_dataset, train_drawn};
 use std::path::PathBuf;
 
 /// Architecture on the command line.
@@ -62,47 +61,15 @@ pub struct TrainArgs {
 /// Trains, exports, checks the export with tract, and writes the metadata and loss plot.
 pub fn main(a: TrainArgs) -> Result<()> {
     let ds = read_dataset(&a.data)?;
-    let cfg = a.config();
-    let bar = ProgressBar::new(cfg.epochs as u64).with_style(
-        ProgressStyle::with_template("{bar:40} epoch {pos}/{len}  {msg}  [{elapsed_precise}]")
-            .expect("static template"),
-    );
-    let t = train_and_save(&ds, &a.data, &cfg, &a.out, &a.command(), &mut |e| {
-        bar.set_message(format!("train {:.4}  val {:.4}", e.train_rmse, e.val_rmse));
-        bar.inc(1);
-    })?;
-    bar.finish();
-    let (out, saved, info) = (&t.outcome, &t.saved, &t.saved.info);
-    println!(
-        "{}: {} train / {} val tuples, {:.1} s; final RMSE train {:.4}, val {:.4} (normalized), val {:.4} m; tract vs candle max |diff| {:.2e}\n  -> {}, {}, {}",
-        info.arch, out.train_len, out.val.len(), t.seconds, info.final_train_rmse, info.final_val_rmse, out.val_rmse_m,
-        info.tract_vs_candle_max_abs, saved.onnx.display(), saved.json.display(), saved.svg.display()
-    );
+    let cfg = TrainConfig {
+        arch: a.arch.into(),
+        epochs: a.epochs,
+        batch: a.batch,
+        lr: a.lr,
+        seed: a.seed,
+        split_seed: a.split_seed,
+        val_fraction: a.val_fraction,
+    };
+    println!("{}", train_drawn(&ds, &a.data, &cfg, &a.out)?);
     Ok(())
-}
-
-impl TrainArgs {
-    /// The training configuration these arguments give.
-    fn config(&self) -> TrainConfig {
-        TrainConfig {
-            arch: self.arch.into(),
-            epochs: self.epochs,
-            batch: self.batch,
-            lr: self.lr,
-            seed: self.seed,
-            split_seed: self.split_seed,
-            val_fraction: self.val_fraction,
-        }
-    }
-
-    /// The command line that reproduces this run (stored in the model).
-    fn command(&self) -> String {
-        let split = self
-            .split_seed
-            .map_or(String::new(), |s| format!(" --split-seed {s}"));
-        format!(
-            "flatflow train --arch {} --data {} --epochs {} --batch {} --lr {} --seed {}{split} --val-fraction {}",
-            Arch::from(self.arch).name(), self.data.display(), self.epochs, self.batch, self.lr, self.seed, self.val_fraction
-        )
-    }
 }

@@ -49,57 +49,9 @@ fn check_main(a: CheckArgs) -> Result<()> {
         dt: a.dt,
         fit: a.fit,
     })?;
-    let (r, fit) = (&c.report, c.feasible_time_scale);
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(
-                &serde_json::json!({ "trajectory": c.name, "duration_s": c.duration_s, "check": r, "feasible_time_scale": fit })
-            )?
-        );
-        return Ok(());
-    }
-    let l = c.limits;
-    println!(
-        "{} ({:.1} s): {}",
-        c.name,
-        c.duration_s,
-        if r.feasible {
-            "within the limits"
-        } else {
-            "EXCEEDS the limits"
-        }
-    );
-    println!(
-        "  tilt command     max {:.3} rad at t = {:.2} s   limit {:.3}  ({:.0} %)",
-        r.max_tilt_rad.0,
-        r.max_tilt_rad.1,
-        l.max_tilt_rad,
-        100.0 * r.max_tilt_rad.0 / l.max_tilt_rad
-    );
-    println!(
-        "  vertical speed   max {:.3} m/s at t = {:.2} s   limit {:.3}  ({:.0} %)",
-        r.max_vz_mps.0,
-        r.max_vz_mps.1,
-        l.max_vz_mps,
-        100.0 * r.max_vz_mps.0 / l.max_vz_mps
-    );
-    println!(
-        "  yaw rate         max {:.3} rad/s at t = {:.2} s   limit {:.3}  ({:.0} %)",
-        r.max_yaw_rate_radps.0,
-        r.max_yaw_rate_radps.1,
-        l.max_yaw_rate_radps,
-        100.0 * r.max_yaw_rate_radps.0 / l.max_yaw_rate_radps
-    );
-    println!(
-        "  samples over a limit: {:.1} %",
-        100.0 * r.violating_fraction
-    );
-    if let Some(s) = fit {
-        println!(
-            "  feasible at {:.0} % of the limits with --time-scale {s:.3}",
-            100.0 * a.fit.unwrap_or(1.0)
-        );
+    match a.json {
+        true => println!("{}", serde_json::to_string_pretty(&c.json())?),
+        false => print!("{}", c.text(a.fit.unwrap_or(1.0))),
     }
     Ok(())
 }

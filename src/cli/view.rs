@@ -2,14 +2,13 @@
 //! listening only: what compose's `viewer` service runs.
 
 use super::service::BusArgs;
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::Args;
 use flatflow_runtime::service::read_run_config;
 use flatflow_runtime::services::run_facts;
-use flatflow_runtime::view::serve;
+use flatflow_runtime::view::{linger, serve};
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::time::Duration;
 
 /// `flatflow view`.
 #[derive(Debug, Clone, Args)]
@@ -35,19 +34,10 @@ pub struct ViewArgs {
 
 /// Serves the live view until the flight ends (and `--linger` passes) or an interrupt.
 pub fn main(mut a: ViewArgs) -> Result<()> {
-    if a.linger.is_some_and(|s| !(s.is_finite() && s >= 0.0)) {
-        bail!("--linger must be a finite number of seconds >= 0");
-    }
-    let run = match &a.config {
-        None => None,
-        Some(path) => Some(run_facts(&read_run_config(path)?)?),
-    };
-    let linger = a.linger.map(Duration::from_secs_f64);
+    let linger = linger(a.linger)?;
+    let run = a.config.as_deref().map(read_run_config).transpose()?;
+    let run = run.as_ref().map(run_facts).transpose()?;
     super::topic::attach(&mut a.bus, &a.identity, true)?;
-    Ok(serve(
-        &a.bus.endpoint(&a.identity)?,
-        a.foxglove,
-        run,
-        linger,
-    )?)
+    let endpoint = a.bus.endpoint(&a.identity)?;
+    Ok(serve(&endpoint, a.foxglove, run, linger)?)
 }

@@ -204,10 +204,8 @@ pub fn wait_all_ok(children: Vec<std::process::Child>) {
     }
 }
 
-/// `SCHED_OTHER`, `SCHED_FIFO` and `SCHED_IDLE` as /proc/PID/stat gives them (field 41).
-pub const SCHED_OTHER: u32 = 0;
+/// `SCHED_FIFO` as /proc/PID/stat gives it (field 41).
 pub const SCHED_FIFO: u32 = 1;
-pub const SCHED_IDLE: u32 = 5;
 
 /// (parent pid, SCHED policy, real-time priority) of a process, from /proc/PID/stat
 /// (fields 4, 41 and 40; counted after the command name, which may hold spaces).
@@ -216,25 +214,4 @@ pub fn sched_of(pid: u32) -> Option<(u32, u32, u32)> {
     let rest: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
     let field = |n: usize| rest.get(n - 3)?.parse::<u32>().ok();
     Some((field(4)?, field(41)?, field(40)?))
-}
-
-/// The numbers of the plant's keep-awake summary line: (CPUs, spins, ended by the command,
-/// share of the flight's time on all CPUs in %).
-pub fn awake_summary(log: &str) -> Option<(u64, u64, u64, f64)> {
-    // "kept C CPUs awake in S spins (E ended by the command; ...), X s spinning (...), P % of ..."
-    let (_, rest) = log.lines().find_map(|l| l.split_once("kept "))?;
-    let w: Vec<&str> = rest.split_whitespace().collect();
-    let before = |label: &str| -> Option<f64> {
-        let at = w.iter().position(|x| *x == label)?;
-        w.get(at.checked_sub(1)?)?
-            .trim_start_matches('(')
-            .parse()
-            .ok()
-    };
-    Some((
-        before("CPUs")? as u64,
-        before("spins")? as u64,
-        before("ended")? as u64,
-        before("%")?,
-    ))
 }

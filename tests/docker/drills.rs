@@ -2,8 +2,10 @@
 //! test trajectory 1, 176 ticks of 100 ms): the controller killed and restarted, cut off
 //! its network for 2 s, the router restarted, the logger killed. Outside events are lined
 //! up with ticks through the wall-clock anchor the plant logs at tick 0. Bounds are counted
-//! in ticks and messages; each drill's figures go to $FLATFLOW_DRILL_OUT (JSON lines) when
-//! it is set (`scripts/fault_drills` renders them into docs/faults.md).
+//! in ticks and messages. Each drill's record (its figures and the bounds asserted on them)
+//! is appended to $FLATFLOW_DRILL_OUT (JSON lines) when it is set, as `flatflow bench drills`
+//! sets it to render every run's records into docs/faults.md, and is rendered alone by
+//! `flatflow bench drills --figures` in every test run, so the renderer meets real records.
 
 use super::project::{docker, engine, Project};
 use flatflow_bag::{Bag, BagWriterOptions};
@@ -137,18 +139,9 @@ fn plant_gaps(f: &Flight) -> Vec<(u64, u64)> {
         .collect()
 }
 
-/// One failsafe gap (the plant's account) that starts within `MAX_AGE` (+1 for the tick in
-/// progress) ticks of the fault and ends within the recovery bound after the repair, normal
-/// control before and after it; the bag's `/plant/realtime` records agree with it.
-/// `slack`: ticks more allowed before the failsafe, for a fault noted when its command is
-/// issued rather than when it has taken effect.
-fn failsafe_gap(
-    f: &Flight,
-    d: &[RealtimeDiag],
-    fault_tick: f64,
-    repair_tick: f64,
-    slack: f64,
-) -> Gap {
+/// The one failsafe gap of the flight (the plant's account), which the bag's
+/// `/plant/realtime` records agree with.
+fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f64) -> Gap {
     let gaps = plant_gaps(f);
     assert_eq!(gaps.len(), 1, "one failsafe gap: {gaps:?}");
     let (first, last) = gaps[0];
@@ -161,33 +154,54 @@ fn failsafe_gap(
             r.tick
         );
     }
-    let gap = Gap {
+    Gap {
         fault_tick,
         first_failsafe: first,
         last_failsafe: last,
         repair_tick,
         records: d.len(),
-    };
-    assert!(
-        first as f64 >= fault_tick,
-        "no failsafe before the fault: {gap:?}"
-    );
-    assert!(
-        gap.to_failsafe() <= MAX_AGE + 1.0 + slack,
-        "failsafe within {MAX_AGE} ticks of the fault: {gap:?}"
-    );
-    assert!(
-        (last as f64 + 1.0 - repair_tick) <= RECOVERY_BOUND_TICKS,
-        "normal control within {RECOVERY_BOUND_TICKS} ticks of the repair: {gap:?}"
-    );
-    let end = d.last().map_or(0, |r| r.tick);
-    assert!(last + 10 < end, "normal control after the repair: {gap:?}");
-    gap
+    }
 }
 
-/// Appends one drill's figures to $FLATFLOW_DRILL_OUT.
-fn record(drill: &str, figures: serde_json::Value) {
-    eprintln!("drill {drill}: {figures}");
+/// The gap's bounds: it starts no earlier than the fault and within `MAX_AGE` (+1 for the
+/// tick in progress) ticks of it, and ends within the recovery bound after the repair.
+/// `slack`: ticks more allowed before the failsafe, for a fault noted when its command is
+/// issued rather than when it has taken effect.
+fn gap_bounds(slack: f64) -> serde_json::Value {
+    serde_json::json!({
+        "ticks_fault_to_failsafe": {"min": 0.0, "max": MAX_AGE + 1.0 + slack},
+        "repair_to_control_s": {"max": (RECOVERY_BOUND_TICKS * PERIOD_S * 100.0).round() / 100.0},
+    })
+}
+
+/// Asserts the bounds of [`gap_bounds`] on the gap, and normal control after it to the end
+/// of the flight (`d`).
+fn assert_gap_bounds(g: &Gap, d: &[RealtimeDiag], slack: f64) {
+    assert!(
+        g.first_failsafe as f64 >= g.fault_tick,
+        "no failsafe before the fault: {g:?}"
+    );
+    assert!(
+        g.to_failsafe() <= MAX_AGE + 1.0 + slack,
+        "failsafe within {MAX_AGE} ticks of the fault: {g:?}"
+    );
+    assert!(
+        (g.last_failsafe as f64 + 1.0 - g.repair_tick) <= RECOVERY_BOUND_TICKS,
+        "normal control within {RECOVERY_BOUND_TICKS} ticks of the repair: {g:?}"
+    );
+    let end = d.last().map_or(0, |r| r.tick);
+    assert!(
+        g.last_failsafe + 10 < end,
+        "normal control after the repair: {g:?}"
+    );
+}
+
+/// Appends one drill's record to $FLATFLOW_DRILL_OUT when it is set, then renders it alone;
+/// whether the renderer finds its bounds met (the test asserts them itself afterwards, so
+/// that a run past its bounds is still recorded).
+fn record(drill: &str, figures: serde_json::Value, bounds: serde_json::Value) -> bool {
+    let line = serde_json::json!({"drill": drill, "figures": figures, "bounds": bounds});
+    eprintln!("drill {line}");
     if let Ok(path) = std::env::var("FLATFLOW_DRILL_OUT") {
         use std::io::Write;
         let mut f = std::fs::OpenOptions::new()
@@ -195,13 +209,46 @@ fn record(drill: &str, figures: serde_json::Value) {
             .append(true)
             .open(path)
             .unwrap();
-        writeln!(
-            f,
-            "{}",
-            serde_json::json!({"drill": drill, "figures": figures})
-        )
-        .unwrap();
+        writeln!(f, "{line}").unwrap();
     }
+    render_alone(drill, &line)
+}
+
+/// `flatflow bench drills --quick --figures` on the one record `line`: the fault report has
+/// the drill's section with each figure's value, the JSON the record; whether the renderer
+/// finds the record's bounds met.
+fn render_alone(drill: &str, line: &serde_json::Value) -> bool {
+    let dir = crate::common::tmp();
+    let (records, faults) = (
+        dir.path().join("records.jsonl"),
+        dir.path().join("faults.md"),
+    );
+    std::fs::write(&records, format!("{line}\n")).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_flatflow"))
+        .args(["bench", "drills", "--quick", "--figures"])
+        .arg(&records)
+        .arg("--faults")
+        .arg(&faults)
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "flatflow bench drills: {stderr}");
+    let md = std::fs::read_to_string(&faults).expect("the fault report is written");
+    assert!(md.contains(&format!("\n## {drill}\n\n1 runs.\n")), "{md}");
+    for (key, value) in line["figures"].as_object().unwrap() {
+        if value.is_number() {
+            assert!(
+                md.contains(&format!(" | {value} |")),
+                "{key} = {value}:\n{md}"
+            );
+        }
+    }
+    let json = std::fs::read_to_string(dir.path().join("drills.json")).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(&doc["figures"]["records"][0], line, "the record as read");
+    doc["figures"]["drills"][0]["bounds_met"] == 1
 }
 
 fn gap_figures(g: &Gap) -> serde_json::Value {
@@ -245,8 +292,11 @@ fn drill_killed_controller_means_hover_then_its_restart_takes_over() {
     assert_eq!(f.exit_code("plant"), 0, "the plant flies through the gap");
     assert_eq!(f.exit_code("logger"), 0, "the bag is complete");
     let (_, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair, 0.0);
-    record("controller killed, restarted 2 s later", gap_figures(&g));
+    let g = failsafe_gap(&f, &d, fault, repair);
+    let drill = "controller killed, restarted 2 s later";
+    let met = record(drill, gap_figures(&g), gap_bounds(0.0));
+    assert_gap_bounds(&g, &d, 0.0);
+    assert!(met, "the renderer finds the bounds met");
 }
 
 #[test]
@@ -263,12 +313,15 @@ fn drill_controller_cut_off_for_two_seconds() {
     assert_eq!(f.exit_code("plant"), 0, "the plant flies through the cut");
     let logger = f.exit_code("logger");
     let (bag, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair, 0.0);
+    let g = failsafe_gap(&f, &d, fault, repair);
     let (lost, which) = lost_messages(&bag);
     let mut figures = gap_figures(&g);
     figures["messages_lost"] = lost.into();
     figures["logger_exit"] = logger.into();
-    record("controller cut off its network for 2 s", figures);
+    let drill = "controller cut off its network for 2 s";
+    let met = record(drill, figures, gap_bounds(0.0));
+    assert_gap_bounds(&g, &d, 0.0);
+    assert!(met, "the renderer finds the bounds met");
     // Only what crosses the cut link can be lost: the controller's own topics.
     let controllers = [
         "/controller/command",
@@ -316,13 +369,15 @@ fn drill_router_restarted_mid_flight() {
         );
     }
     let (bag, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair, slack);
+    let g = failsafe_gap(&f, &d, fault, repair);
     let (lost, which) = lost_messages(&bag);
     let mut figures = gap_figures(&g);
     figures["messages_lost"] = lost.into();
     figures["logger_exit"] = logger.into();
     figures["lost_per_topic"] = which.into();
-    record("router restarted", figures);
+    let met = record("router restarted", figures, gap_bounds(slack));
+    assert_gap_bounds(&g, &d, slack);
+    assert!(met, "the renderer finds the bounds met");
 }
 
 #[test]
@@ -357,7 +412,11 @@ fn drill_killed_logger_leaves_a_bag_readable_up_to_its_last_flush() {
     let published = per_tick * (kill_tick + 1.0);
     let lost = (published - recorded as f64).max(0.0);
     let public = public_reader_count(&path);
-    record(
+    // The logger flushes every 2 s of log time (the bag writer's default): at most that many
+    // ticks' messages are lost, and what was on its way (3 ticks).
+    let flush_ticks = BagWriterOptions::default().flush_every_ns as f64 * 1e-9 / PERIOD_S;
+    let bound = (flush_ticks + 3.0) * per_tick;
+    let met = record(
         "logger killed (SIGKILL)",
         serde_json::json!({
             "kill_tick": (kill_tick * 10.0).round() / 10.0,
@@ -366,14 +425,15 @@ fn drill_killed_logger_leaves_a_bag_readable_up_to_its_last_flush() {
             "messages_lost_estimate": lost.round(),
             "public_reader_messages": public,
         }),
+        // Rounded as the estimate is: the rounded estimate is within it when the estimate
+        // is within the exact bound.
+        serde_json::json!({"messages_lost_estimate": {"max": bound.round()}}),
     );
-    // The logger flushes every 2 s of log time (the bag writer's default): at most that many
-    // ticks' messages are lost, and what was on its way (3 ticks).
-    let flush_ticks = BagWriterOptions::default().flush_every_ns as f64 * 1e-9 / PERIOD_S;
     assert!(
-        lost <= (flush_ticks + 3.0) * per_tick,
+        lost <= bound,
         "lost {lost} messages, more than a flush interval ({flush_ticks} ticks)"
     );
+    assert!(met, "the renderer finds the bound met");
     if let Some(n) = public {
         assert_eq!(
             n,
@@ -412,7 +472,7 @@ fn public_reader_count(bag: &std::path::Path) -> Option<usize> {
         eprintln!("*** SKIPPED: public MCAP reader check (no FLATFLOW_PYTHON) ***");
         return None;
     };
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/mcap_count.py");
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/oracles/mcap_count.py");
     let out = std::process::Command::new(python)
         .arg(script)
         .arg(bag)

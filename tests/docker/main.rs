@@ -1,10 +1,12 @@
 //! compose.yaml with real containers: the image built without a registry (`scripts/images`,
 //! once per test run), `docker compose up` alone compared with the in-process flight, one
 //! service swapped by a variable, iceoryx2 between containers, the two-network layout, the
-//! real-time override's scheduling (realtime.rs), and the fault drills in real time
-//! (drills.rs). Where no Docker engine answers, these tests
-//! say so on stderr and pass, except under CI=true, where a missing engine fails them.
+//! real-time override's scheduling (realtime.rs), the fault drills in real time
+//! (drills.rs) and the compose benchmark at smoke size (bench.rs). Where no Docker engine
+//! answers, these tests say so on stderr and pass, except under CI=true, where a missing
+//! engine fails them.
 
+mod bench;
 #[path = "../common/mod.rs"]
 mod common;
 mod drills;

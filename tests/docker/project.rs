@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 const COMPOSE_LIMIT: Duration = Duration::from_secs(180);
 
 /// The variables compose.yaml reads; a test sets them explicitly, never inherits them.
-pub const VARIABLES: [&str; 15] = [
+pub const VARIABLES: [&str; 14] = [
     "FLATFLOW_CONTROLLER",
     "FLATFLOW_SHAPER",
     "FLATFLOW_CONSTRAINED",
@@ -26,7 +26,6 @@ pub const VARIABLES: [&str; 15] = [
     "FLATFLOW_RT_PRIORITY",
     "FLATFLOW_CPU_RT_RUNTIME",
     "FLATFLOW_DOCKER_RT_RUNTIME",
-    "FLATFLOW_KEEP_AWAKE_US",
     "RUST_LOG",
 ];
 

@@ -1,9 +1,8 @@
 //! compose.realtime.yaml as a user runs it (`scripts/compose_realtime up`): each container
 //! under the scheduling policy of its rank, read from the host's /proc while the flight runs,
-//! and the flight complete with no failsafe tick, the plant keeping the CPUs awake around
-//! each tick (`FLATFLOW_KEEP_AWAKE_US`).
+//! and the flight complete with no failsafe tick.
 
-use super::common::{awake_summary, sched_of, SCHED_FIFO};
+use super::common::{sched_of, SCHED_FIFO};
 use super::project::{engine, skip, Project};
 use flatflow_bag::Bag;
 use flatflow_msgs::{topics, RealtimeDiag};
@@ -118,7 +117,6 @@ fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
                     "FLATFLOW_CPU_RT_RUNTIME",
                     &PER_CONTAINER_RT_RUNTIME.to_string(),
                 ),
-                ("FLATFLOW_KEEP_AWAKE_US", "1000"),
                 ("RUST_LOG", "warn,flatflow_plant=info"),
             ],
             &["up"],
@@ -157,10 +155,4 @@ fn the_realtime_override_ranks_each_container_and_flies_without_failsafe() {
     assert!(diags.len() > 100, "{} real-time records", diags.len());
     let failsafe = diags.iter().filter(|d| d.failsafe != 0).count();
     assert_eq!(failsafe, 0, "failsafe ticks in a real-time compose flight");
-    // The variable reached the plant in its container: its spinners ran beside SCHED_FIFO.
-    let (cpus, spins, _, _) = awake_summary(&text).expect(&text);
-    assert!(
-        cpus >= 1 && spins > 0,
-        "the plant kept no CPU awake:\n{text}"
-    );
 }

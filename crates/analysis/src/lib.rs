@@ -28,6 +28,7 @@ mod report;
 mod stats;
 mod summary;
 pub mod table;
+mod text;
 mod track;
 
 pub use analyze::{
@@ -47,4 +48,5 @@ pub use report::{
 };
 pub use stats::{improvement_pct, median, percentile, Spread};
 pub use summary::{GroupSummary, Summary, BASELINES};
+pub use text::{metrics_table, realtime_table};
 pub use track::{distance, sample_times, ErrorStats, Track};

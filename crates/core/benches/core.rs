@@ -7,7 +7,7 @@
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
 use flatflow_core::config::FmpcConfig;
 use flatflow_core::flatness::FlatState;
-use flatflow_core::fmpc::{AxisMpc, BoundSpec, Fmpc};
+use flatflow_core::fmpc::Fmpc;
 use flatflow_core::params::{Limits, ModelParams};
 use flatflow_core::trajectory::RefSample;
 use std::hint::black_box;
@@ -139,27 +139,13 @@ fn bench_flight(c: &mut Criterion) {
     g.finish();
 }
 
-/// The single-axis QP the CVXOPT comparison solves too (scripts/bench_cvxopt.py).
+/// The single-axis QP `flatflow bench cvxopt` hands to CVXOPT and times Clarabel on in
+/// process: `flatflow_core::fmpc::comparison_axis`, one definition for both.
 fn bench_axis_qp(c: &mut Criterion) {
-    let spec = BoundSpec {
-        tau: MODEL.tau_theta,
-        state: Some(2),
-        max: 9.81 * 0.35f64.tan() * 0.9,
-    };
-    let mut axis = AxisMpc::new(3, 20, DT, 10.0, 0.1, Some(spec), true).expect("axis");
-    let (s0, refs) = axis_problem();
+    let (mut axis, s0, refs) = flatflow_core::fmpc::comparison_axis().expect("axis");
     c.bench_function("axis_qp_clarabel_h20", |b| {
         b.iter(|| black_box(axis.solve(black_box(&s0), &refs)))
     });
-}
-
-/// Initial state and reference of the exported single-axis QP.
-fn axis_problem() -> (Vec<f64>, Vec<f64>) {
-    let refs: Vec<f64> = circle_window(21, 2.0, 3.0)[1..]
-        .iter()
-        .map(|p| p.pos[0])
-        .collect();
-    (vec![1.7, 0.0, 0.0], refs)
 }
 
 /// The flight's ticks again, each after the caches were flushed (32 MiB written outside the

@@ -400,6 +400,23 @@ pub fn chain_zoh(order: usize, dt: f64) -> (DMatrix<f64>, DVector<f64>) {
     (a, b)
 }
 
+/// The single-axis QP that solver comparisons share (`flatflow bench cvxopt` hands it to
+/// CVXOPT and times Clarabel on it, as the criterion bench `axis_qp_clarabel_h20` does): the x axis at horizon 20 and 100 ms, weights 10 and 0.1, its tilt bound at 90 % of
+/// 0.35 rad (tau_theta 0.49 s), from 1.7 m at rest after a circle of 2 m and 3 s, which
+/// makes bounds active; Clarabel runs on every `solve`. The axis, its state and reference.
+pub fn comparison_axis() -> Result<(AxisMpc, Vec<f64>, Vec<f64>), SetupError> {
+    let (h, dt) = (20, 0.1);
+    let bound = BoundSpec {
+        tau: 0.49,
+        state: Some(2),
+        max: G * 0.35f64.tan() * 0.9,
+    };
+    let axis = AxisMpc::new(3, h, dt, 10.0, 0.1, Some(bound), true)?;
+    let w = 2.0 * std::f64::consts::PI / 3.0;
+    let refs = (1..=h).map(|i| 2.0 * (w * i as f64 * dt).cos()).collect();
+    Ok((axis, vec![1.7, 0.0, 0.0], refs))
+}
+
 pub(crate) fn solver_settings() -> DefaultSettings<f64> {
     DefaultSettingsBuilder::default()
         .verbose(false)

@@ -12,6 +12,7 @@ use flatflow_core::trajectory::TrajectoryOptions;
 use flatflow_learn::dataset::{Dataset, StateSource};
 use flatflow_service::ServiceOptions;
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 /// What to fly and where the bags go.
 #[derive(Debug, Clone)]
@@ -122,10 +123,93 @@ impl Collection {
     }
 }
 
+/// Tuples of the paper's data set (Section 5.2).
+pub const PAPER_TUPLES: usize = 12_332;
+
+impl Collection {
+    /// Flies every flight when given a `progress` to tell, extracts the data set from the
+    /// bags into `out`, and `say`s what each bag gave and the total next to the paper's.
+    pub fn collect(
+        &self,
+        source: StateSource,
+        out: &Path,
+        progress: Option<&mut dyn Progress>,
+        say: &mut dyn FnMut(&str),
+    ) -> Result<Dataset> {
+        let start = Instant::now();
+        if let Some(p) = progress {
+            self.fly_all(p)?;
+        }
+        let fly_s = start.elapsed().as_secs_f64();
+        let ds = self.extract(source, &mut |ex| say(&ex.to_string()))?;
+        write_dataset(&ds, out)?;
+        say(&format!(
+            "{} tuples -> {} (paper: {PAPER_TUPLES}); flights {fly_s:.1} s, total {:.1} s",
+            ds.len(),
+            out.display(),
+            start.elapsed().as_secs_f64()
+        ));
+        Ok(ds)
+    }
+}
+
+/// What one bag gave, in a line: the bag, its tuples and the ticks skipped.
+impl std::fmt::Display for Extracted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let bag = self.bag.display();
+        write!(
+            f,
+            "{bag:<40} {:>6} tuples  {:>3} ticks skipped",
+            self.tuples, self.skipped
+        )
+    }
+}
+
 /// Writes `ds` to `out` (CSV), creating its directory.
 pub fn write_dataset(ds: &Dataset, out: &Path) -> Result<()> {
     if let Some(dir) = out.parent() {
         create_dir(dir)?;
     }
     Ok(ds.write_csv(out)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_bag_s_yield_is_one_aligned_line() {
+        let ex = Extracted {
+            bag: PathBuf::from("bags/train/train-1-fwd.mcap"),
+            tuples: 1234,
+            skipped: 5,
+        };
+        let line = ex.to_string();
+        assert_eq!(
+            &line[..40],
+            format!("{:<40}", "bags/train/train-1-fwd.mcap")
+        );
+        assert_eq!(&line[40..], "   1234 tuples    5 ticks skipped");
+    }
+
+    #[test]
+    fn collecting_without_flying_extracts_what_the_bags_hold() {
+        let dir = tempfile::tempdir().unwrap();
+        let c = Collection {
+            trajectories: Vec::new(),
+            bags: dir.path().to_owned(),
+            ..Collection::paper()
+        };
+        let mut said = Vec::new();
+        let out = dir.path().join("d/dataset.csv");
+        let ds = c
+            .collect(StateSource::True, &out, None, &mut |l| {
+                said.push(l.to_string())
+            })
+            .unwrap();
+        assert_eq!(ds.len(), 0);
+        assert!(out.exists());
+        assert_eq!(said.len(), 1);
+        assert!(said[0].starts_with("0 tuples -> ") && said[0].contains("(paper: 12332)"));
+    }
 }

@@ -10,8 +10,11 @@
 //!   `<temp dir>/flatflow-flights/` with its transport, namespace and (zenoh) the endpoint its
 //!   services use, removed when the flight ends; files of processes that are gone are ignored.
 
+use crate::endpoint::Endpoint;
 use crate::launch::FlightBus;
+use crate::process::Transport;
 use crate::topic::publisher_of;
+use crate::RuntimeError;
 use flatflow_bus::BusError;
 use flatflow_bus_zenoh::{ZenohBus, ZenohOptions};
 use flatflow_msgs::{graph, topics};
@@ -207,6 +210,89 @@ pub fn announced() -> Vec<Announced> {
     all
 }
 
+/// Every live flight: over iceoryx2 on this host, over zenoh through `connect` (default: the
+/// endpoints the launcher announced).
+pub fn live_flights(connect: &[String]) -> Result<Vec<LiveFlight>, BusError> {
+    let mut flights = iceoryx2_flights()?;
+    let options = ZenohOptions {
+        connect: connect.to_vec(),
+        ..Default::default()
+    };
+    flights.extend(zenoh_flights(&options, ZenohBus::open)?);
+    Ok(flights)
+}
+
+/// What `flatflow topic list` prints: the registry's topics with `registry`, else the live
+/// flights found through `connect` (the registry when none is live); JSON with `json`.
+pub fn list_text(registry: bool, json: bool, connect: &[String]) -> Result<String, RuntimeError> {
+    let lines = |l: Vec<String>| l.iter().map(|l| format!("{l}\n")).collect::<String>();
+    if registry {
+        return Ok(match json {
+            true => pretty(&crate::topic::list())?,
+            false => lines(crate::topic::list_table()),
+        });
+    }
+    let flights = live_flights(connect)?;
+    Ok(match json {
+        true => pretty(&flights)?,
+        false if flights.is_empty() => {
+            "no live flight (iceoryx2 on this host; zenoh: no endpoint announced or given with --connect); the registry (topic list --registry):\n".to_string()
+                + &lines(crate::topic::list_table())
+        }
+        false => lines(flights_table(&flights)),
+    })
+}
+
+/// `v` as indented JSON, a line.
+fn pretty(v: &impl Serialize) -> Result<String, serde_json::Error> {
+    Ok(serde_json::to_string_pretty(v)? + "\n")
+}
+
+/// The flights live on the transport `endpoint` listens on, whatever their namespace
+/// (over zenoh through its endpoints, default: those announced); none in-process.
+pub fn flights_at(endpoint: &Endpoint) -> Result<Vec<LiveFlight>, BusError> {
+    match endpoint {
+        Endpoint::Iceoryx2 { .. } => iceoryx2_flights(),
+        Endpoint::Zenoh(o) => {
+            endpoint.prepare();
+            zenoh_flights(o, ZenohBus::open)
+        }
+        Endpoint::Inproc => Ok(Vec::new()),
+    }
+}
+
+/// The flight a listener given no namespace attaches to: the one of `flights` (live over
+/// `transport`). None live is `None` if `default_if_none` (the listener then waits on the
+/// namespace `default`), else an error saying what to give, as several are.
+pub fn choose(
+    flights: &[LiveFlight],
+    transport: Transport,
+    connect_given: bool,
+    default_if_none: bool,
+) -> Result<Option<&LiveFlight>, RuntimeError> {
+    match flights {
+        [one] => Ok(Some(one)),
+        [] if default_if_none => Ok(None),
+        [] => Err(RuntimeError::NoLiveFlight {
+            transport: transport.name(),
+            hint: match transport {
+                Transport::Zenoh if !connect_given => {
+                    " (none announced on this host: give --connect ENDPOINT, and --namespace NS)"
+                }
+                _ => " (give --namespace NS for a flight yet to start)",
+            },
+        }),
+        several => {
+            let names: Vec<&str> = several.iter().map(|f| f.namespace.as_str()).collect();
+            Err(RuntimeError::SeveralLiveFlights {
+                count: names.len(),
+                transport: transport.name(),
+                names: names.join(", "),
+            })
+        }
+    }
+}
+
 /// The live flights as lines for a person: per flight its namespace, then its topics and
 /// who publishes them.
 pub fn flights_table(flights: &[LiveFlight]) -> Vec<String> {
@@ -239,5 +325,50 @@ mod tests {
         );
         assert_eq!(split_service("/plant/clock"), None);
         assert_eq!(split_service("ns/not/a/topic"), None);
+    }
+
+    #[test]
+    fn the_registry_is_listed_as_its_table_or_as_json() {
+        let text = list_text(true, false, &[]).unwrap();
+        let table: Vec<String> = crate::topic::list_table();
+        assert_eq!(text.lines().collect::<Vec<_>>(), table);
+        let json: serde_json::Value =
+            serde_json::from_str(&list_text(true, true, &[]).unwrap()).unwrap();
+        assert_eq!(json.as_array().unwrap().len(), crate::topic::list().len());
+        assert_eq!(json[0]["name"], crate::topic::list()[0].name);
+    }
+
+    fn flight(namespace: &str) -> LiveFlight {
+        LiveFlight {
+            transport: "iceoryx2",
+            namespace: namespace.into(),
+            endpoint: None,
+            services: Vec::new(),
+            topics: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_listener_attaches_to_the_one_live_flight_and_is_told_what_to_give_otherwise() {
+        let one = [flight("a")];
+        let got = choose(&one, Transport::Iceoryx2, false, false).unwrap();
+        assert_eq!(got.map(|f| f.namespace.as_str()), Some("a"));
+        assert_eq!(choose(&[], Transport::Iceoryx2, false, true).unwrap(), None);
+        let none = |t, connect| choose(&[], t, connect, false).unwrap_err().to_string();
+        assert_eq!(
+            none(Transport::Iceoryx2, false),
+            "no live flight over iceoryx2 (give --namespace NS for a flight yet to start)"
+        );
+        assert!(none(Transport::Zenoh, false).contains("give --connect ENDPOINT"));
+        assert!(none(Transport::Zenoh, true)
+            .ends_with("(give --namespace NS for a flight yet to start)"));
+        let two = [flight("a"), flight("b")];
+        let e = choose(&two, Transport::Zenoh, true, true)
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "2 live flights over zenoh: a, b; choose one with --namespace"
+        );
     }
 }

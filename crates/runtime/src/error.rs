@@ -52,6 +52,12 @@ pub enum RuntimeError {
     /// The data set could not be extracted or written, or a model trained.
     #[error(transparent)]
     Learn(#[from] LearnError),
+    /// Something could not be written as JSON.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+    /// A flight's bag could not be analysed, or its report written.
+    #[error(transparent)]
+    Analysis(#[from] flatflow_analysis::AnalysisError),
     /// A config file (or a value given for it) is unusable.
     #[error("{what}")]
     ConfigFile {
@@ -150,6 +156,12 @@ pub enum RuntimeError {
     NoRunConfig {
         /// The bag.
         path: PathBuf,
+    },
+    /// A resim expected to reproduce the recording did not.
+    #[error("the resimulated {service} differs from the recording")]
+    ResimDiffers {
+        /// The service re-run.
+        service: String,
     },
     /// The logger was asked to be re-simulated.
     #[error("the logger has no outputs to compare; resim another service")]
@@ -308,6 +320,18 @@ pub enum RuntimeError {
         #[source]
         source: io::Error,
     },
+    /// A model file could not be written.
+    #[error("writing {}", path.display())]
+    WriteModel {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        #[source]
+        source: io::Error,
+    },
+    /// A model could not be written as TOML.
+    #[error(transparent)]
+    ModelToml(#[from] toml::ser::Error),
     /// A file could not be written.
     #[error("cannot write {}", path.display())]
     WriteFile {
@@ -359,6 +383,18 @@ pub enum RuntimeError {
     /// The router's `READY` line could not be written.
     #[error("writing READY to stdout")]
     Ready(#[source] io::Error),
+    /// A number given for an option is outside its range (or not a number).
+    #[error("{what} must be between {lo} and {hi}, not {value}")]
+    OutOfRange {
+        /// The option.
+        what: &'static str,
+        /// Its smallest value.
+        lo: f64,
+        /// Its largest value.
+        hi: f64,
+        /// The value given.
+        value: f64,
+    },
     /// A replay speed that is negative or not finite.
     #[error("--speed must be a finite number >= 0, not {speed}")]
     ReplaySpeed {
@@ -379,6 +415,27 @@ pub enum RuntimeError {
     /// A replay onto a bus no other process hears, with nothing watching.
     #[error("replay needs a transport other processes can hear (iceoryx2, zenoh) or --foxglove")]
     ReplayInproc,
+    /// A listener given no namespace found no live flight to attach to.
+    #[error("no live flight over {transport}{hint}")]
+    NoLiveFlight {
+        /// The transport listened on.
+        transport: &'static str,
+        /// What to give instead (starts with a space).
+        hint: &'static str,
+    },
+    /// A listener given no namespace found several live flights.
+    #[error("{count} live flights over {transport}: {names}; choose one with --namespace")]
+    SeveralLiveFlights {
+        /// How many.
+        count: usize,
+        /// The transport listened on.
+        transport: &'static str,
+        /// Their namespaces, comma-separated.
+        names: String,
+    },
+    /// A viewer's linger that is negative or not finite.
+    #[error("--linger must be a finite number of seconds >= 0")]
+    Linger,
     /// A viewer was asked to listen in-process.
     #[error("the viewer listens on iceoryx2 or zenoh")]
     ViewInproc,

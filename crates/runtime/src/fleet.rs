@@ -340,6 +340,49 @@ pub fn status_line(live: &LiveStatus) -> String {
         .join(" | ")
 }
 
+/// The fleet's live status on stderr as it flies: one updated line on a terminal, a line
+/// every [`flatflow_liveview::QUIET_EVERY`] updates elsewhere; nothing if `quiet`.
+#[derive(Debug)]
+pub struct StatusPrinter {
+    tty: bool,
+    quiet: bool,
+    calls: u64,
+}
+
+impl StatusPrinter {
+    /// A printer for this process's stderr.
+    pub fn new(quiet: bool) -> Self {
+        Self {
+            tty: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            quiet,
+            calls: 0,
+        }
+    }
+
+    /// The line to print for this update, if any (once a vehicle has said something).
+    pub fn line(&mut self, live: &LiveStatus) -> Option<String> {
+        self.calls += 1;
+        let due = self.tty || self.calls.is_multiple_of(flatflow_liveview::QUIET_EVERY);
+        (!self.quiet && due && live.iter().any(Option::is_some)).then(|| status_line(live))
+    }
+
+    /// Prints this update's line, if any.
+    pub fn show(&mut self, live: &LiveStatus) {
+        match (self.line(live), self.tty) {
+            (Some(line), true) => eprint!("\r\x1b[K{line}"),
+            (Some(line), false) => eprintln!("{line}"),
+            (None, _) => {}
+        }
+    }
+
+    /// Ends the updated line on a terminal.
+    pub fn end(&self) {
+        if self.tty && !self.quiet {
+            eprintln!();
+        }
+    }
+}
+
 impl FleetReport {
     /// The report as a table: a header, a row per vehicle and the fleet's worst figures.
     pub fn table(&self) -> Vec<String> {
@@ -374,6 +417,36 @@ impl FleetReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn off_a_terminal_the_status_is_a_line_every_few_updates_once_a_vehicle_speaks() {
+        let mut p = StatusPrinter {
+            tty: false,
+            quiet: false,
+            calls: 0,
+        };
+        let silent = [None, None];
+        let live = [
+            Some(serde_json::json!({ "tick": 5, "failsafe_ticks": 0 })),
+            None,
+        ];
+        let every = flatflow_liveview::QUIET_EVERY as usize;
+        let lines: Vec<Option<String>> = (0..2 * every).map(|_| p.line(&live)).collect();
+        let printed: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].is_some()).collect();
+        assert_eq!(printed, [every - 1, 2 * every - 1]);
+        assert_eq!(
+            lines[every - 1].as_deref(),
+            Some("#1 tick 5 failsafe 0 p99 - ms | #2 -")
+        );
+        p.calls = 0;
+        assert!((0..every).all(|_| p.line(&silent).is_none()));
+        let mut quiet = StatusPrinter {
+            tty: true,
+            quiet: true,
+            calls: 0,
+        };
+        assert_eq!(quiet.line(&live), None);
+    }
 
     const SUMMARY: &str = r#"{"metrics": {"rms_7hz": 0.17, "realtime": {"failsafe_ticks": 2,
         "hops": [["to the plant", {"p50_ms": 0.3, "p99_ms": 1.2, "max_ms": 1.6}],

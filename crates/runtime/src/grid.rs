@@ -7,6 +7,12 @@ use crate::{Result, RuntimeError};
 use flatflow_core::config::{ControllerKind, ShaperKind};
 use std::path::{Path, PathBuf};
 
+/// The paper's findings, the notes of the experiment's report.
+pub const PAPER_NOTES: &str = "The paper reports (Section 5.3): FMPC about 35 % better than PD on average; \
+PD and FMPC unable to track trajectory 3 (inputs beyond the vehicle's limits); FMPC+DNN and FMPC+DenseNet \
+59 % and 62 % better than PD and 37 % and 41 % better than FMPC on trajectories 1-2; DenseNet 3-4 % better \
+than the DNN on trajectories 1-2 and about 11 % on trajectory 3.";
+
 /// A method of the comparison: a controller, with or without input limits, and a shaper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Method {

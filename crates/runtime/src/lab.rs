@@ -60,6 +60,46 @@ pub fn train_and_save(
     })
 }
 
+/// The `flatflow train` command line that trains `cfg` on `data` (stored in the model).
+pub fn train_command(cfg: &TrainConfig, data: &Path) -> String {
+    let split = cfg
+        .split_seed
+        .map_or(String::new(), |s| format!(" --split-seed {s}"));
+    format!(
+        "flatflow train --arch {} --data {} --epochs {} --batch {} --lr {} --seed {}{split} --val-fraction {}",
+        cfg.arch.name(), data.display(), cfg.epochs, cfg.batch, cfg.lr, cfg.seed, cfg.val_fraction
+    )
+}
+
+/// [`train_and_save`] with [`train_command`], its epochs drawn as a bar on stderr.
+pub fn train_drawn(ds: &Dataset, data: &Path, cfg: &TrainConfig, out: &Path) -> Result<Trained> {
+    let bar = indicatif::ProgressBar::new(cfg.epochs as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} epoch {pos}/{len}  {msg}  [{elapsed_precise}]",
+        )
+        .expect("static template"),
+    );
+    let t = train_and_save(ds, data, cfg, out, &train_command(cfg, data), &mut |e| {
+        bar.set_message(format!("train {:.4}  val {:.4}", e.train_rmse, e.val_rmse));
+        bar.inc(1);
+    })?;
+    bar.finish();
+    Ok(t)
+}
+
+/// What training gave and where it went, in two lines.
+impl std::fmt::Display for Trained {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (out, saved, info) = (&self.outcome, &self.saved, &self.saved.info);
+        write!(
+            f,
+            "{}: {} train / {} val tuples, {:.1} s; final RMSE train {:.4}, val {:.4} (normalized), val {:.4} m; tract vs candle max |diff| {:.2e}\n  -> {}, {}, {}",
+            info.arch, out.train_len, out.val.len(), self.seconds, info.final_train_rmse, info.final_val_rmse, out.val_rmse_m,
+            info.tract_vs_candle_max_abs, saved.onnx.display(), saved.json.display(), saved.svg.display()
+        )
+    }
+}
+
 /// Marks the models whose weights are those of `dir`'s.
 pub fn mark_committed(models: &mut [Model], dir: &Path) {
     for shaper in Shaper::ALL {
@@ -310,4 +350,30 @@ fn bag_name(c: &Cell) -> String {
         c.training_seed.unwrap_or(0),
         c.flight_seed
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_train_command_says_every_setting_and_the_split_seed_only_when_given() {
+        let cfg = TrainConfig {
+            seed: 3,
+            ..TrainConfig::paper(Arch::Densenet)
+        };
+        let line = train_command(&cfg, Path::new("d.csv"));
+        assert!(
+            line.starts_with("flatflow train --arch densenet --data d.csv --epochs "),
+            "{line}"
+        );
+        assert!(line.contains(" --seed 3 --val-fraction ") && !line.contains("--split-seed"));
+        let split = TrainConfig {
+            split_seed: Some(1),
+            ..cfg
+        };
+        assert!(
+            train_command(&split, Path::new("d.csv")).contains(" --seed 3 --split-seed 1 --val")
+        );
+    }
 }

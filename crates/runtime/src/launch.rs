@@ -245,9 +245,6 @@ fn child_args(
         if let Some(p) = rt.priority {
             a.extend(["--rt-priority".into(), p.to_string()]);
         }
-        if let Some(lead) = rt.keep_awake.filter(|_| kind == ServiceKind::Plant) {
-            a.extend(["--keep-awake-us".into(), lead.as_micros().to_string()]);
-        }
     }
     if o.transport == Transport::Zenoh {
         // The logger starts first and listens; the others connect to it and find each other

@@ -3,7 +3,8 @@
 //! pipeline, service processes and their launcher, replay and resim, a live watcher beside a
 //! flight, a fleet of vehicles flown at once, the topic tools that listen to a flight and find
 //! live ones, the experiment grid and studies, data collection, the router with its denial
-//! warnings, and (feature `lab`) training and the seed study's flights.
+//! warnings, and (feature `lab`) training and the seed study's flights; what each command
+//! prints (as strings or `Display`), its log and its progress bars.
 #![deny(missing_docs)]
 
 pub mod collect;
@@ -14,15 +15,22 @@ pub mod endpoint;
 mod error;
 pub mod fleet;
 pub mod flight;
+pub mod flown;
 pub mod grid;
+pub mod identify;
 #[cfg(feature = "lab")]
 pub mod lab;
 pub mod launch;
+pub mod listen;
+pub mod logging;
 pub mod pipeline;
 pub mod play;
 pub mod process;
+pub mod progress;
 pub mod resim;
 pub mod router;
+#[cfg(feature = "lab")]
+pub mod seeds;
 pub mod service;
 pub mod services;
 pub mod setup;

@@ -9,7 +9,7 @@ use crate::{Result, RuntimeError};
 use flatflow_bag::{Bag, RawMessage};
 use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::{Bus, RawSubscriber};
-use flatflow_core::config::RunConfig;
+use flatflow_core::config::{ControllerKind, RunConfig};
 use flatflow_msgs::{RunFacts, ServiceKind};
 use flatflow_service::{Go, ServiceOptions};
 use serde::Serialize;
@@ -53,6 +53,63 @@ impl ResimReport {
     /// Every output identical.
     pub fn identical(&self) -> bool {
         self.topics.iter().all(TopicDiff::is_identical)
+    }
+
+    /// An error unless every output is identical (`--expect-identical`).
+    pub fn expect_identical(&self) -> Result<()> {
+        match self.identical() {
+            true => Ok(()),
+            false => Err(RuntimeError::ResimDiffers {
+                service: self.service.clone(),
+            }),
+        }
+    }
+
+    /// The report for a person, of a resim on `bag`: a line per topic, then the verdict.
+    pub fn text(&self, bag: &Path) -> String {
+        let mut s = format!("resim of the {} on {}\n", self.service, bag.display());
+        s += &format!(
+            "{:<26} {:>9} {:>11} {:>10} {:>14} {:>14}\n",
+            "topic", "recorded", "resimulated", "identical", "first diff", "max |diff|"
+        );
+        for t in &self.topics {
+            let first = t.first_difference.map_or("-".into(), |i| i.to_string());
+            s += &format!(
+                "{:<26} {:>9} {:>11} {:>10} {:>14} {:>14.3e}\n",
+                t.topic, t.recorded, t.resimulated, t.identical, first, t.max_abs_diff
+            );
+        }
+        s += match self.identical() {
+            true => "outputs identical\n",
+            false => "outputs differ\n",
+        };
+        s
+    }
+}
+
+/// What a resim changes in the recorded configuration (nothing: a determinism check).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Changes {
+    /// Another controller kind.
+    pub controller: Option<ControllerKind>,
+    /// Another FMPC horizon.
+    pub horizon: Option<usize>,
+    /// FMPC with or without input limits.
+    pub constrained: Option<bool>,
+}
+
+impl Changes {
+    /// `cfg` with these changes.
+    pub fn apply(&self, cfg: &mut RunConfig) {
+        if let Some(k) = self.controller {
+            cfg.controller.kind = k;
+        }
+        if let Some(h) = self.horizon {
+            cfg.controller.fmpc.horizon = h;
+        }
+        if let Some(c) = self.constrained {
+            cfg.controller.fmpc.constrained = c;
+        }
     }
 }
 
@@ -161,5 +218,70 @@ fn compare(topic: &str, bag: &Bag, fresh: &[(String, Vec<u8>)]) -> TopicDiff {
         identical,
         first_difference,
         max_abs_diff,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn diff(topic: &str, first_difference: Option<usize>) -> TopicDiff {
+        TopicDiff {
+            topic: topic.into(),
+            recorded: 10,
+            resimulated: 10,
+            identical: first_difference.unwrap_or(10),
+            first_difference,
+            max_abs_diff: first_difference.map_or(0.0, |_| 0.5),
+        }
+    }
+
+    #[test]
+    fn a_report_reads_as_a_line_per_topic_and_a_verdict() {
+        let same = ResimReport {
+            service: "controller".into(),
+            topics: vec![diff("/controller/command", None)],
+        };
+        let text = same.text(Path::new("a.mcap"));
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "resim of the controller on a.mcap");
+        assert!(lines[1].starts_with("topic") && lines[1].ends_with("max |diff|"));
+        let cells: Vec<&str> = lines[2].split_whitespace().collect();
+        assert_eq!(
+            cells,
+            ["/controller/command", "10", "10", "10", "-", "0.000e0"]
+        );
+        assert_eq!(lines[3], "outputs identical");
+        assert!(same.expect_identical().is_ok());
+        let differ = ResimReport {
+            topics: vec![diff("/controller/command", Some(3))],
+            ..same
+        };
+        let text = differ.text(Path::new("a.mcap"));
+        assert!(text.lines().nth(2).unwrap().contains(" 3 "), "{text}");
+        assert!(text.ends_with("outputs differ\n"));
+        let e = differ.expect_identical().unwrap_err().to_string();
+        assert_eq!(e, "the resimulated controller differs from the recording");
+    }
+
+    #[test]
+    fn changes_touch_only_what_they_name() {
+        let cfg = crate::setup::build(&crate::setup::RunChoice::default()).unwrap();
+        let mut same = cfg.clone();
+        Changes::default().apply(&mut same);
+        assert_eq!(same, cfg);
+        let mut changed = cfg.clone();
+        let horizon = cfg.controller.fmpc.horizon + 5;
+        Changes {
+            horizon: Some(horizon),
+            ..Default::default()
+        }
+        .apply(&mut changed);
+        assert_eq!(changed.controller.fmpc.horizon, horizon);
+        assert_eq!(changed.controller.kind, cfg.controller.kind);
+        assert_eq!(
+            changed.controller.fmpc.constrained,
+            cfg.controller.fmpc.constrained
+        );
     }
 }

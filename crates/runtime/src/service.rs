@@ -6,7 +6,7 @@ use crate::process::{run_service, ProcessOptions, ServiceKind, Transport};
 use crate::{Result, RuntimeError};
 use flatflow_bus_zenoh::{ZenohOptions, ZenohTls};
 use flatflow_core::config::RunConfig;
-use flatflow_service::ServiceOptions;
+use flatflow_service::{Realtime, ServiceOptions};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -27,6 +27,51 @@ pub struct Serving {
     pub expect: Option<Vec<ServiceKind>>,
     /// The plant's pause after the handshake.
     pub startup_grace: Duration,
+}
+
+/// A flight's timing as the command line gives it, to be checked into the services' options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Timing {
+    /// Seconds a lock-step wait may last (0.1 to 3600).
+    pub timeout_s: f64,
+    /// Real-time mode.
+    pub realtime: bool,
+    /// Real time: simulated seconds per wall second (0.01 to 1000).
+    pub speed: f64,
+    /// Real time: hover once the newest command is this many ticks old.
+    pub max_command_age_ticks: u32,
+    /// Real time: the control path's SCHED_FIFO priority.
+    pub priority: Option<u8>,
+}
+
+impl Timing {
+    /// The services' options; a timeout or speed out of range is an error, not clamped.
+    pub fn options(&self) -> Result<ServiceOptions> {
+        let timeout = within("--timeout (s)", self.timeout_s, 0.1, 3600.0)?;
+        let speed = within("--speed", self.speed, 0.01, 1000.0)?;
+        Ok(ServiceOptions {
+            timeout: Duration::from_secs_f64(timeout),
+            realtime: self.realtime.then_some(Realtime {
+                speed,
+                max_command_age_ticks: self.max_command_age_ticks,
+                priority: self.priority,
+            }),
+            run: None, // the registry's builder fills in the run's facts
+        })
+    }
+}
+
+/// `value` if it is a number in [lo, hi].
+fn within(what: &'static str, value: f64, lo: f64, hi: f64) -> Result<f64> {
+    match value.is_finite() && (lo..=hi).contains(&value) {
+        true => Ok(value),
+        false => Err(RuntimeError::OutOfRange {
+            what,
+            lo,
+            hi,
+            value,
+        }),
+    }
 }
 
 /// The TLS files of `identity` in a directory made by `flatflow certs`.
@@ -102,4 +147,52 @@ pub fn own_like_dir(file: &Path) -> Result<()> {
         gid,
         source,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn timing_out_of_range_is_an_error_and_real_time_only_when_asked() {
+        let t = Timing {
+            timeout_s: 5.0,
+            realtime: false,
+            speed: 1.0,
+            max_command_age_ticks: 3,
+            priority: Some(10),
+        };
+        let o = t.options().unwrap();
+        assert_eq!((o.timeout, o.realtime), (Duration::from_secs(5), None));
+        let rt = Timing {
+            realtime: true,
+            ..t
+        }
+        .options()
+        .unwrap()
+        .realtime
+        .unwrap();
+        assert_eq!(
+            (rt.speed, rt.max_command_age_ticks, rt.priority),
+            (1.0, 3, Some(10))
+        );
+        for bad in [
+            Timing {
+                timeout_s: 0.0,
+                ..t
+            },
+            Timing {
+                speed: f64::NAN,
+                ..t
+            },
+        ] {
+            let e = bad.options().unwrap_err().to_string();
+            assert!(e.contains(" must be between "), "{e}");
+        }
+        let e = Timing { speed: 1e9, ..t }
+            .options()
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "--speed must be between 0.01 and 1000, not 1000000000");
+    }
 }

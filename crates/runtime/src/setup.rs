@@ -173,6 +173,53 @@ pub fn check_trajectory(c: &CheckChoice) -> Result<TrajectoryCheck> {
     })
 }
 
+impl TrajectoryCheck {
+    /// The check as JSON (`flatflow trajectory check --json`).
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({ "trajectory": self.name, "duration_s": self.duration_s,
+            "check": self.report, "feasible_time_scale": self.feasible_time_scale })
+    }
+
+    /// The check for a person: the verdict, each demand's peak against its limit, the share
+    /// of samples over a limit and, with a fitted time scale, the fraction `margin` of the
+    /// limits it was fitted at.
+    pub fn text(&self, margin: f64) -> String {
+        let (r, l) = (&self.report, &self.limits);
+        let verdict = match r.feasible {
+            true => "within the limits",
+            false => "EXCEEDS the limits",
+        };
+        let mut s = format!("{} ({:.1} s): {verdict}\n", self.name, self.duration_s);
+        let rows = [
+            ("tilt command    ", "rad", r.max_tilt_rad, l.max_tilt_rad),
+            ("vertical speed  ", "m/s", r.max_vz_mps, l.max_vz_mps),
+            (
+                "yaw rate        ",
+                "rad/s",
+                r.max_yaw_rate_radps,
+                l.max_yaw_rate_radps,
+            ),
+        ];
+        for (what, unit, (peak, t), limit) in rows {
+            s += &format!(
+                "  {what} max {peak:.3} {unit} at t = {t:.2} s   limit {limit:.3}  ({:.0} %)\n",
+                100.0 * peak / limit
+            );
+        }
+        s += &format!(
+            "  samples over a limit: {:.1} %\n",
+            100.0 * r.violating_fraction
+        );
+        if let Some(scale) = self.feasible_time_scale {
+            s += &format!(
+                "  feasible at {:.0} % of the limits with --time-scale {scale:.3}\n",
+                100.0 * margin
+            );
+        }
+        s
+    }
+}
+
 /// Builds and validates the run configuration.
 pub fn build(choice: &RunChoice) -> Result<RunConfig> {
     let dir = &choice.config_dir;
@@ -264,4 +311,54 @@ fn dir_name(dir: &Path) -> String {
     dir.file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| dir.display().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trajectory_check_reads_as_its_verdict_and_each_demand_against_its_limit() {
+        let c = TrajectoryCheck {
+            name: "test-3".into(),
+            duration_s: 12.0,
+            report: CheckReport {
+                max_tilt_rad: (0.5, 2.0),
+                max_vz_mps: (0.25, 3.0),
+                max_yaw_rate_radps: (0.1, 4.0),
+                violating_fraction: 0.125,
+                feasible: false,
+            },
+            limits: Limits {
+                max_tilt_rad: 0.25,
+                max_vz_mps: 1.0,
+                max_yaw_rate_radps: 1.0,
+            },
+            feasible_time_scale: Some(1.5),
+        };
+        let text = c.text(0.9);
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], "test-3 (12.0 s): EXCEEDS the limits");
+        assert_eq!(
+            lines[1],
+            "  tilt command     max 0.500 rad at t = 2.00 s   limit 0.250  (200 %)"
+        );
+        assert!(
+            lines[2].starts_with("  vertical speed   max 0.250 m/s"),
+            "{text}"
+        );
+        assert!(lines[3].ends_with("(10 %)"), "{text}");
+        assert_eq!(lines[4], "  samples over a limit: 12.5 %");
+        assert_eq!(
+            lines[5],
+            "  feasible at 90 % of the limits with --time-scale 1.500"
+        );
+        let no_fit = TrajectoryCheck {
+            feasible_time_scale: None,
+            ..c.clone()
+        };
+        assert_eq!(no_fit.text(1.0).lines().count(), 5);
+        assert_eq!(c.json()["check"]["feasible"], false);
+        assert_eq!(c.json()["feasible_time_scale"], 1.5);
+    }
 }

@@ -2,8 +2,12 @@
 //! conditions (wind, other vehicles); a condition applied to a run's choice
 //! ([`Condition::apply`]) is what `grid::fly_grid` then flies.
 
+use crate::flight::{Flying, Progress};
+use crate::grid::{fly_grid, Cell};
 use crate::setup::RunChoice;
 use crate::{Result, RuntimeError};
+use flatflow_analysis::StudyHeading;
+use flatflow_analysis::{report_runs, write_study_summary, ConditionRuns, ReportOptions};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -93,6 +97,67 @@ impl Condition {
     }
 }
 
+/// A study being flown: every condition flies the same cells from the same setup.
+#[derive(Debug, Clone)]
+pub struct Study<'a> {
+    /// The study file.
+    pub file: &'a StudyFile,
+    /// The flights of each condition.
+    pub cells: Vec<Cell>,
+    /// The setup the conditions change.
+    pub base: RunChoice,
+    /// How the flights fly.
+    pub how: Flying<'a>,
+    /// Where the bags go (a directory per condition).
+    pub bags: PathBuf,
+    /// Where the reports go (a directory per condition, summary.md on top).
+    pub out: PathBuf,
+    /// Draw the x-y path plots of every condition too.
+    pub xy_plots: bool,
+}
+
+impl Study<'_> {
+    /// Flies condition `c` and writes its report; returns its runs and the report.
+    pub fn fly(
+        &self,
+        c: &Condition,
+        progress: &mut dyn Progress,
+    ) -> Result<(ConditionRuns, PathBuf)> {
+        let bags = fly_grid(
+            &c.apply(&self.base),
+            &self.cells,
+            &self.bags.join(&c.name),
+            &self.how,
+            progress,
+        )?;
+        let title = format!("{}: {}", c.name, self.file.description);
+        let opts = ReportOptions {
+            no_xy_plots: !self.xy_plots,
+            figure_methods: Vec::new(),
+        };
+        let (runs, report) = report_runs(&bags, &self.out.join(&c.name), &title, &c.note, &opts)?;
+        let runs = ConditionRuns {
+            name: c.name.clone(),
+            note: c.note.clone(),
+            runs: runs.into_iter().map(|r| r.metrics).collect(),
+        };
+        Ok((runs, report))
+    }
+
+    /// Writes the summary of the conditions `done` (OUT/summary.md), saying that `command`
+    /// made it; returns its path.
+    pub fn summary(&self, done: &[ConditionRuns], command: &str) -> Result<PathBuf> {
+        let path = self.out.join("summary.md");
+        let heading = StudyHeading {
+            description: &self.file.description,
+            command,
+            transport: &format!("{:?}", self.how.transport),
+        };
+        write_study_summary(&path, &heading, done)?;
+        Ok(path)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,6 +169,47 @@ mod tests {
         assert_eq!(f.chosen(&[], &path).unwrap().len(), f.conditions.len());
         let e = f.chosen(&["nope".into()], &path).unwrap_err().to_string();
         assert!(e.starts_with("--only \"nope\": no such condition"), "{e}");
+    }
+
+    #[test]
+    fn a_study_flies_each_condition_into_its_report_and_sums_them_up() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let short = root.join("tests/fixtures/short.toml").display().to_string();
+        let text = format!(
+            "description = \"calm and windy\"\nmethods = [\"pd\"]\ntrajectories = [\"{short}\"]\ntrials = 1\n\
+             [[conditions]]\nname = \"windy\"\nnote = \"1 m/s\"\nwind_mps = [1.0, 0.0, 0.0]\n"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("study.toml");
+        std::fs::write(&path, text).unwrap();
+        let file = StudyFile::load(&path).unwrap();
+        let pd = crate::grid::Method {
+            controller: flatflow_core::config::ControllerKind::Pd,
+            constrained: false,
+            shaper: flatflow_core::config::ShaperKind::None,
+        };
+        let study = Study {
+            file: &file,
+            cells: crate::grid::cells(&[pd], &file.trajectories, 1, &[]),
+            base: RunChoice::default(),
+            how: Flying::new(crate::process::Transport::Inproc, Default::default()),
+            bags: dir.path().join("bags"),
+            out: dir.path().join("out"),
+            xy_plots: false,
+        };
+        let (runs, report) = study.fly(&file.conditions[0], &mut ()).unwrap();
+        assert_eq!((runs.name.as_str(), runs.runs.len()), ("windy", 1));
+        assert_eq!(report, dir.path().join("out/windy/report.md"));
+        let summary = study.summary(&[runs], "flatflow study study.toml").unwrap();
+        let text = std::fs::read_to_string(summary).unwrap();
+        assert!(
+            text.contains("calm and windy") && text.contains("windy"),
+            "{text}"
+        );
+        assert!(
+            text.contains("flatflow study study.toml") && text.contains("Inproc"),
+            "{text}"
+        );
     }
 
     #[test]

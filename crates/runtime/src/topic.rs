@@ -27,6 +27,12 @@ pub enum ToolError {
     /// Writing the output failed (a closed pipe ends a tool quietly).
     #[error("output: {0}")]
     Output(#[from] std::io::Error),
+    /// A window that is too short, too long or not a number.
+    #[error("--window must be between 0.01 and 3600 s, not {0}")]
+    Window(f64),
+    /// The tools were asked to listen in-process, where no flight is to be heard.
+    #[error("the topic tools listen on iceoryx2 or zenoh")]
+    Inproc,
 }
 
 /// One row of [`list`].

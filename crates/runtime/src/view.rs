@@ -13,6 +13,15 @@ use std::net::SocketAddr;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
+/// How long a view keeps serving once the flight is over, `seconds` checked (None: until
+/// interrupted).
+pub fn linger(seconds: Option<f64>) -> Result<Option<Duration>> {
+    match seconds {
+        Some(s) if !(s.is_finite() && s >= 0.0) => Err(RuntimeError::Linger),
+        s => Ok(s.map(Duration::from_secs_f64)),
+    }
+}
+
 /// Serves the view on `addr` of the flight on `endpoint` until it ends (and `linger` passes)
 /// or an interrupt; with `run`, messages are checked against the run's facts too.
 pub fn serve(
@@ -56,4 +65,18 @@ fn listen<B: Bus>(bus: &B, mut w: Watch, e: &Endpoint, linger: Option<Duration>)
         v.stop();
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_linger_is_a_finite_number_of_seconds_or_none() {
+        assert_eq!(super::linger(None).unwrap(), None);
+        let half = super::linger(Some(0.5)).unwrap();
+        assert_eq!(half, Some(std::time::Duration::from_millis(500)));
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            let e = super::linger(Some(bad)).unwrap_err().to_string();
+            assert_eq!(e, "--linger must be a finite number of seconds >= 0");
+        }
+    }
 }

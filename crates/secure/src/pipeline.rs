@@ -3,10 +3,12 @@
 //! subscribes to in one namespace, and the [`VIEWER`], who only listens.
 
 use crate::acl::{policy, Access};
+use crate::certs::{make_identities, SecureError};
 use flatflow_bus::BusError;
 use flatflow_bus_zenoh::{alive_key, topic_key};
 use flatflow_msgs::graph::services;
 use serde_json::Value;
+use std::path::Path;
 
 /// The identity of listeners (live view, topic tools): it may subscribe to every recorded
 /// topic of the registry and publish nothing.
@@ -16,6 +18,26 @@ pub const VIEWER: &str = "viewer";
 /// the [`VIEWER`].
 pub fn identity_names() -> Vec<&'static str> {
     services().iter().map(|s| s.name).chain([VIEWER]).collect()
+}
+
+/// Host names every router certificate carries: compose's service name and the loopback.
+pub const ROUTER_HOSTS: [&str; 3] = ["router", "localhost", "127.0.0.1"];
+
+/// Makes in `dir` a CA and an identity for each of [`identity_names`] and for the router,
+/// whose certificate names [`ROUTER_HOSTS`] and `more_hosts`; returns the names, in order.
+pub fn make_pipeline_identities(
+    dir: &Path,
+    more_hosts: &[String],
+) -> Result<Vec<&'static str>, SecureError> {
+    let hosts: Vec<&str> = (ROUTER_HOSTS.into_iter())
+        .chain(more_hosts.iter().map(String::as_str))
+        .collect();
+    let mut names: Vec<(&str, &[&str])> = (identity_names().into_iter())
+        .map(|name| (name, &[][..]))
+        .collect();
+    names.push(("router", &hosts));
+    make_identities(dir, &names)?;
+    Ok(identity_names().into_iter().chain(["router"]).collect())
 }
 
 /// The router's `access_control` block for the pipeline in `namespace`.
@@ -49,6 +71,17 @@ pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pipeline_gets_an_identity_per_service_the_viewer_and_the_router() {
+        let dir = tempfile::tempdir().unwrap();
+        let names = make_pipeline_identities(dir.path(), &["10.0.0.7".into()]).unwrap();
+        assert_eq!(names.len(), services().len() + 2);
+        assert_eq!(names[names.len() - 2..], [VIEWER, "router"]);
+        for name in names {
+            crate::find_identity(dir.path(), name).unwrap();
+        }
+    }
 
     #[test]
     fn the_viewer_hears_every_topic_and_may_not_publish() {

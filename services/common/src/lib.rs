@@ -83,10 +83,6 @@ pub struct Realtime {
     /// SCHED_FIFO priority of the services on the control path (None: the default policy);
     /// every service takes its own from it with [`priority_for`].
     pub priority: Option<u8>,
-    /// The plant keeps every CPU awake from this long before each tick's measurement until
-    /// the tick's command arrives, or at most a quarter tick period (5 ms at most) after the
-    /// measurement (`flatflow_awake`; None: never). The other services ignore it.
-    pub keep_awake: Option<Duration>,
 }
 
 impl Default for Realtime {
@@ -95,7 +91,6 @@ impl Default for Realtime {
             speed: 1.0,
             max_command_age_ticks: 3,
             priority: None,
-            keep_awake: None,
         }
     }
 }

@@ -45,8 +45,6 @@ pub struct Plant<B: Bus> {
     meas_ns: u64,
     opts: ServiceOptions,
     stats: PlantStats,
-    /// Real time: the CPUs kept awake around each tick (`Realtime::keep_awake`).
-    wake: Option<realtime::Wake>,
 }
 
 impl<B: Bus> Plant<B> {
@@ -73,11 +71,6 @@ impl<B: Bus> Plant<B> {
     ) -> Result<Self, ServiceError> {
         let v = &cfg.vehicle;
         let meas_per_tick = measurements_per_tick(cfg);
-        // Before the handshake: a lead the period cannot hold fails at once, not after the go.
-        let wake = match opts.realtime {
-            Some(rt) => realtime::Wake::for_run(rt, measurement_ns(cfg) * meas_per_tick)?,
-            None => None,
-        };
         let mut e = Endpoints::new(bus, ServiceKind::Plant, opts.run)?;
         Ok(Self {
             vehicle: Vehicle::new(v, start.0, start.1, cfg.seed),
@@ -96,7 +89,6 @@ impl<B: Bus> Plant<B> {
             meas_ns: measurement_ns(cfg),
             opts,
             stats: PlantStats::default(),
-            wake,
         })
     }
 

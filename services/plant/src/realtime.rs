@@ -6,15 +6,12 @@
 //! vehicle sees the delay the pipeline really has. A measurement is published when the wall
 //! clock reaches its instant, after the steps before it. Hover holds when the newest command
 //! is too old. `/plant/realtime` records, per tick, where the time went on the way from the
-//! tick's measurement to its command's application ([`Hops`]). With `keep_awake` the CPUs
-//! are kept out of idle from a lead before each tick's measurement until its command
-//! arrives ([`Wake`]). Which command is in force, its age, the failsafe and where a command
+//! tick's measurement to its command's application ([`Hops`]). Which command is in force, its age, the failsafe and where a command
 //! switches in are the rules of [`CommandRules`]: this loop reads the clock, receives the
 //! commands, feeds them to the rules and flies what they answer.
 
 use super::command_rules::{Arrival, Asked, CommandRules, Offer, Stamps, MAX_WAITING};
 use super::{Plant, PlantStats};
-use flatflow_awake::{Awake, AwakeOptions};
 use flatflow_bus::{Bus, Publisher, Subscriber};
 use flatflow_msgs::{self as msg, SeqStamp};
 use flatflow_service::{input_from_msg, wall_ns, Realtime, ServiceError};
@@ -42,89 +39,6 @@ impl Hops {
             return 0;
         }
         (t as i128 - self.measurement as i128) as i64
-    }
-}
-
-/// The longest the CPUs are kept awake after a tick's measurement when its command does not
-/// come (at most a quarter of the tick period, so that a silent controller costs little).
-const MAX_AWAKE_CAP: Duration = Duration::from_millis(5);
-
-/// The CPUs kept awake around each tick's measurement: each tick is announced one tick
-/// ahead, while the spinners still sleep, and its spin ends when its command is taken.
-pub(crate) struct Wake {
-    awake: Awake,
-    /// (tick, moment) of the two ticks announced last.
-    moments: [(u64, u64); 2],
-    period: Duration,
-}
-
-impl Wake {
-    /// The spinners `rt` asks for (none without `keep_awake`), for ticks `tick_ns` apart in
-    /// simulated time. They wait on a condition variable until the first tick is announced.
-    pub(crate) fn for_run(rt: Realtime, tick_ns: u64) -> Result<Option<Self>, ServiceError> {
-        let Some(lead) = rt.keep_awake else {
-            return Ok(None);
-        };
-        let period = Duration::from_secs_f64(tick_ns as f64 * 1e-9 / rt.speed);
-        Self::start(lead, period).map(Some)
-    }
-
-    fn start(lead: Duration, period: Duration) -> Result<Self, ServiceError> {
-        if lead >= period {
-            return Err(ServiceError::Config {
-                service: "plant",
-                what: format!(
-                    "keep-awake lead {lead:?} is not shorter than the tick period {period:?}"
-                ),
-            });
-        }
-        let cap = (period / 4).min(MAX_AWAKE_CAP);
-        let awake = Awake::start(AwakeOptions { lead, cap }).map_err(|e| ServiceError::Config {
-            service: "plant",
-            what: e.to_string(),
-        })?;
-        tracing::info!(
-            "keeping {} CPUs awake from {} us before each tick's measurement until its command (at most {} us after)",
-            awake.cpus(),
-            lead.as_micros(),
-            cap.as_micros()
-        );
-        Ok(Self {
-            awake,
-            moments: [(u64::MAX, 0); 2],
-            period,
-        })
-    }
-
-    /// Tick `tick` measures at `at`.
-    fn announce(&mut self, tick: u64, at: Instant) {
-        let id = self.awake.expect(at);
-        self.moments = [self.moments[1], (tick, id)];
-    }
-
-    /// The command of tick `tick` was taken.
-    fn answered(&self, tick: u64) {
-        for (t, id) in self.moments {
-            if t == tick {
-                self.awake.done(id);
-            }
-        }
-    }
-
-    /// What it cost, for the plant's log.
-    fn summary(&self, ticks: u64) -> String {
-        let s = self.awake.stats();
-        let flight = self.period.as_secs_f64() * ticks as f64 * s.cpus as f64;
-        format!(
-            "kept {} CPUs awake in {} spins ({} ended by the command; {} late, {} ticks skipped), {:.3} s spinning (wall time, preemptions included), {:.2} % of the flight's time on all CPUs",
-            s.cpus,
-            s.spins,
-            s.ended_done,
-            s.late,
-            s.skipped,
-            s.spun_ns as f64 * 1e-9,
-            100.0 * s.spun_ns as f64 * 1e-9 / flight.max(f64::MIN_POSITIVE)
-        )
     }
 }
 
@@ -176,9 +90,6 @@ impl<B: Bus> Plant<B> {
     pub(crate) fn run_realtime(mut self, rt: Realtime) -> Result<PlantStats, ServiceError> {
         let origin = Instant::now();
         let mut f = Flight::new(origin, self.tick0(rt), rt);
-        if let Some(w) = self.wake.as_mut() {
-            w.announce(0, f.start);
-        }
         for tick in 0..self.n_ticks {
             for j in 0..self.meas_per_tick {
                 self.fly_measurement(&mut f, tick, j)?;
@@ -192,9 +103,6 @@ impl<B: Bus> Plant<B> {
             "real-time flight over: failsafe gaps (first-last tick): {}",
             f.gaps
         );
-        if let Some(w) = self.wake.take() {
-            tracing::info!("{}", w.summary(self.n_ticks));
-        }
         self.finish(f.index)
     }
 
@@ -223,8 +131,8 @@ impl<B: Bus> Plant<B> {
         Ok(())
     }
 
-    /// Tick `tick`'s measurement and clock, its successor announced to the spinners, and
-    /// the record of the tick before, whose last step was just integrated.
+    /// Tick `tick`'s measurement and clock, and the record of the tick before, whose last
+    /// step was just integrated.
     fn start_tick(
         &mut self,
         f: &mut Flight,
@@ -241,10 +149,6 @@ impl<B: Bus> Plant<B> {
             tick,
             phase: msg::PHASE_RUNNING,
         })?;
-        let next = f.wall(stamp + self.meas_ns * self.meas_per_tick);
-        if let Some(w) = self.wake.as_mut().filter(|_| tick + 1 < self.n_ticks) {
-            w.announce(tick + 1, next);
-        }
         let done_jitter = std::mem::replace(&mut f.jitter, late);
         if tick > 0 {
             self.tick_done(tick - 1, &f.rules, &done, done_jitter, &mut f.gaps)?;
@@ -315,14 +219,9 @@ impl<B: Bus> Plant<B> {
             };
             match f.rules.offer(arrival, asked) {
                 Offer::Taken => {}
-                Offer::TakenDroppingOldest => self.stats.stale_commands += 1,
-                Offer::NotAnnounced | Offer::Older => {
+                Offer::TakenDroppingOldest | Offer::NotAnnounced | Offer::Older => {
                     self.stats.stale_commands += 1;
-                    continue;
                 }
-            }
-            if let Some(w) = &self.wake {
-                w.answered(c.tick);
             }
         }
     }
