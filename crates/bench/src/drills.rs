@@ -226,7 +226,10 @@ fn verdict(
     missed: &[String],
     failed: &[FailedRun],
 ) -> String {
-    let runs = cargo_runs.map_or(String::new(), |n| format!(" ({n} runs)"));
+    let runs = cargo_runs.map_or(String::new(), |n| match n {
+        1 => " (1 run)".to_owned(),
+        n => format!(" ({n} runs)"),
+    });
     let mut text = match missed.is_empty() {
         true => format!(
             "**met**: each of the {drills} drills within its bounds in every run \

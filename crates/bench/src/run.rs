@@ -171,8 +171,8 @@ pub struct RunArgs {
     /// --rt-priority`; needs root or CAP_SYS_NICE); not passed unless given.
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
     pub rt_priority: Option<u8>,
-    /// More arguments of each real-time flight's `flatflow run` (not of `bench realtime`'s
-    /// lock-step flights), after `--`.
+    /// More arguments of each real-time flight's `flatflow run`, after `--` (lock-step
+    /// comparison flights take none).
     #[arg(last = true)]
     pub run: Vec<String>,
 }

@@ -6,9 +6,10 @@
 //! vehicle sees the delay the pipeline really has. A measurement is published when the wall
 //! clock reaches its instant, after the steps before it. Hover holds when the newest command
 //! is too old. `/plant/realtime` records, per tick, where the time went on the way from the
-//! tick's measurement to its command's application ([`Hops`]). Which command is in force, its age, the failsafe and where a command
-//! switches in are the rules of [`CommandRules`]: this loop reads the clock, receives the
-//! commands, feeds them to the rules and flies what they answer.
+//! tick's measurement to its command's application ([`Hops`]). Which command is in force, its
+//! age, the failsafe and where a command switches in are the rules of [`CommandRules`]: this
+//! loop reads the clock, receives the commands, feeds them to the rules and flies what they
+//! answer.
 
 use super::command_rules::{Arrival, Asked, CommandRules, Offer, Stamps, MAX_WAITING};
 use super::{Plant, PlantStats};
