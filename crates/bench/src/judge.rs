@@ -3,7 +3,7 @@
 //! zenoh), which realtime, soak, fleet and compose all judge by [`within_target`], and the
 //! figures and words their tables and verdicts share.
 
-use flatflow_analysis::{median, HopStats, RealtimeSummary, HOPS};
+use flatflow_analysis::{median, HopStats, RealtimeSummary, Spread, HOPS};
 
 /// The hop the latency targets are on: measurement published -> command received.
 pub const TO_THE_PLANT: &str = HOPS[4];
@@ -86,11 +86,12 @@ pub fn range(values: &[f64], decimals: usize) -> String {
     }
 }
 
-/// (min, median, max); NaN for none.
+/// (min, median, max); NaN for none. Min and max from analysis's [`Spread`].
 pub fn spread(v: &[f64]) -> (f64, f64, f64) {
-    let lo = v.iter().copied().reduce(f64::min).unwrap_or(f64::NAN);
-    let hi = v.iter().copied().reduce(f64::max).unwrap_or(f64::NAN);
-    (lo, median(v).unwrap_or(f64::NAN), hi)
+    match (Spread::of(v), median(v)) {
+        (Some(s), Some(m)) => (s.min, m, s.max),
+        _ => (f64::NAN, f64::NAN, f64::NAN),
+    }
 }
 
 #[cfg(test)]
