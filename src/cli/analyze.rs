@@ -22,10 +22,22 @@ pub struct AnalyzeArgs {
     /// Print JSON metrics instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// The bags are one fleet's vehicles (a swarm's replicas): print the fleet's table, as
+    /// `flatflow fleet` does.
+    #[arg(long, conflicts_with = "out")]
+    pub fleet: bool,
 }
 
 /// Analyzes the bags.
 pub fn main(a: AnalyzeArgs) -> Result<()> {
+    if a.fleet {
+        let report = flatflow_runtime::fleet::report_of_bags(&a.bags)?;
+        match a.json {
+            true => println!("{}", serde_json::to_string_pretty(&report)?),
+            false => report.table().iter().for_each(|l| println!("{l}")),
+        }
+        return Ok(());
+    }
     let opts = AnalyzeOptions {
         sample_hz: a.sample_hz,
     };

@@ -15,6 +15,7 @@ mod secure;
 mod seeds;
 mod service;
 mod study;
+mod swarm;
 mod topic;
 #[cfg(feature = "lab")]
 mod train;
@@ -63,6 +64,8 @@ enum Command {
     Topic(topic::TopicCommand),
     /// Several vehicles at once, each its own pipeline and bag, and their summary.
     Fleet(fleet::FleetArgs),
+    /// Write the Docker Swarm stack of compose.yaml, its run file and identities.
+    Swarm(swarm::SwarmArgs),
     /// A Foxglove live view of a running flight (listening only).
     View(view::ViewArgs),
     /// Republish a bag's topics over iceoryx2 or zenoh (and to a Foxglove live view).
@@ -127,6 +130,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Train(_) => lab_only("train"),
         Command::Config(a) => run::print_config(a),
         Command::Fleet(a) => fleet::main(a),
+        Command::Swarm(a) => swarm::main(a),
         Command::Topic(c) => topic::main(c),
         Command::Replay(a) => replay::main(a),
         Command::View(a) => view::main(a),

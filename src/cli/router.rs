@@ -24,9 +24,10 @@ pub struct RouterArgs {
     /// subscribe only what the topic table says (`flatflow acl`), everything else denied.
     #[arg(long, value_name = "DIR")]
     pub tls: Option<std::path::PathBuf>,
-    /// With --tls: the namespace the access-control policy covers.
+    /// With --tls: a namespace the access-control policy covers; repeatable (a fleet: one
+    /// per vehicle).
     #[arg(long, default_value = "default")]
-    pub namespace: String,
+    pub namespace: Vec<String>,
     /// The flight's transport: with anything but zenoh there is nothing to route and the
     /// router exits at once (compose.yaml passes FLATFLOW_TRANSPORT).
     #[arg(long, value_enum, env = "FLATFLOW_TRANSPORT", default_value_t = TransportArg::Zenoh)]
@@ -49,7 +50,7 @@ pub fn main(a: RouterArgs) -> Result<()> {
         connect: a.connect,
         until_idle: a.until_idle,
         tls: a.tls,
-        namespace: a.namespace,
+        namespaces: a.namespace,
         rt_priority: a.rt_priority,
     })?)
 }

@@ -32,14 +32,19 @@ pub fn certs(a: CertsArgs) -> Result<()> {
 /// Arguments of `flatflow acl`.
 #[derive(Debug, Args)]
 pub struct AclArgs {
-    /// The namespace the policy covers.
+    /// A namespace the policy covers; repeatable (a fleet: one per vehicle).
     #[arg(long, default_value = "default")]
-    pub namespace: String,
+    pub namespace: Vec<String>,
+}
+
+/// The namespaces as the policy takes them.
+fn namespaces(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
 }
 
 /// Prints the router's access-control policy (zenoh's `access_control` block, JSON).
 pub fn acl(a: AclArgs) -> Result<()> {
-    let policy = flatflow_secure::pipeline_policy(&a.namespace)?;
+    let policy = flatflow_secure::pipeline_policy(&namespaces(&a.namespace))?;
     println!("{}", serde_json::to_string_pretty(&policy)?);
     Ok(())
 }

@@ -49,7 +49,7 @@ pub struct BusArgs {
     pub transport: TransportArg,
     /// Namespace: every service of one run must use the same [default: `default`; the topic
     /// tools and view: the one live flight's].
-    #[arg(long)]
+    #[arg(long, env = "FLATFLOW_NAMESPACE")]
     pub namespace: Option<String>,
     /// zenoh: peer or client.
     #[arg(long, value_enum, default_value_t = ModeArg::Peer)]
@@ -162,8 +162,8 @@ pub struct ServiceArgs {
     pub bus: BusArgs,
     #[command(flatten)]
     pub timing: TimingArgs,
-    /// Logger: the bag to write.
-    #[arg(long, value_name = "FILE")]
+    /// Logger: the bag to write (the swarm stack sets it per vehicle in the environment).
+    #[arg(long, value_name = "FILE", env = "FLATFLOW_BAG_PATH")]
     pub bag: Option<PathBuf>,
     /// Logger: give the bag the owner and group of the directory it is written in (a
     /// container runs as root; the bag then belongs to whoever owns the mounted ./bags).

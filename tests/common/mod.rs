@@ -82,43 +82,19 @@ pub fn bag_in(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)
 }
 
-/// Every recorded message per topic, wall-clock topics aside, canonically ordered: threads
-/// and processes interleave topics (and the publishers of a shared topic such as
-/// /system/report) differently from run to run, but each topic's messages must be identical
-/// to the byte. Sorting by (stamp, bytes) keeps a single publisher's order.
-pub fn bag_content(
-    bag: &std::path::Path,
-) -> std::collections::BTreeMap<String, Vec<(u64, Vec<u8>)>> {
+/// Every recorded message per topic, wall-clock topics aside, canonically ordered
+/// (`flatflow_bag::compare`); the bag must be complete.
+pub fn bag_content(bag: &std::path::Path) -> flatflow_bag::compare::Content {
     let bag = flatflow_bag::Bag::open(bag).expect("bag opens");
     assert!(!bag.truncated, "bag is complete");
-    let mut per_topic: std::collections::BTreeMap<String, Vec<(u64, Vec<u8>)>> = Default::default();
-    let wall = flatflow_msgs::topics::WALL_CLOCK_TOPICS;
-    for m in bag
-        .messages
-        .iter()
-        .filter(|m| !wall.contains(&m.topic.as_str()))
-    {
-        per_topic
-            .entry(m.topic.clone())
-            .or_default()
-            .push((m.log_time_ns, m.data.clone()));
-    }
-    per_topic.values_mut().for_each(|v| v.sort());
-    per_topic
+    flatflow_bag::compare::content(&bag)
 }
 
 /// Asserts two bags hold the same messages per topic.
 pub fn assert_same_bags(a: &std::path::Path, b: &std::path::Path, what: &str) {
-    let (ca, cb) = (bag_content(a), bag_content(b));
-    assert_eq!(
-        ca.keys().collect::<Vec<_>>(),
-        cb.keys().collect::<Vec<_>>(),
-        "{what}: topics"
-    );
-    for (topic, msgs) in &ca {
-        assert_eq!(msgs.len(), cb[topic].len(), "{what}: count on {topic}");
-        assert!(msgs == &cb[topic], "{what}: {topic} differs");
-    }
+    let open = |p: &std::path::Path| flatflow_bag::Bag::open(p).expect("bag opens");
+    let d = flatflow_bag::compare::differences(&open(a), &open(b));
+    assert!(d.is_empty(), "{what}: {}", d.join("; "));
 }
 
 /// The pipeline's services as `flatflow service` processes of one namespace on one

@@ -2,9 +2,9 @@
 //! once per test run), `docker compose up` alone compared with the in-process flight, one
 //! service swapped by a variable, iceoryx2 between containers, the two-network layout, the
 //! real-time override's scheduling (realtime.rs), the fault drills in real time
-//! (drills.rs) and the compose benchmark at smoke size (bench.rs). Where no Docker engine
-//! answers, these tests say so on stderr and pass, except under CI=true, where a missing
-//! engine fails them.
+//! (drills.rs), the compose benchmark at smoke size (bench.rs) and the swarm stack on a
+//! one-node swarm (swarm.rs). Where no Docker engine answers, these tests say so on stderr
+//! and pass, except under CI=true, where a missing engine fails them.
 
 mod bench;
 #[path = "../common/mod.rs"]
@@ -12,6 +12,7 @@ mod common;
 mod drills;
 mod project;
 mod realtime;
+mod swarm;
 
 use common::*;
 use flatflow_bag::Bag;

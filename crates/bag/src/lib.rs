@@ -9,6 +9,7 @@
 //! transport) travels in one MCAP Metadata record named [`METADATA_NAME`].
 #![deny(missing_docs)]
 
+pub mod compare;
 mod read;
 mod write;
 

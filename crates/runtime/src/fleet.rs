@@ -305,6 +305,25 @@ fn vehicle(index: usize, bag: &Path, json: &[u8]) -> Result<Vehicle, FleetError>
     })
 }
 
+/// The report of a fleet flown elsewhere (a swarm's replicas), from its bags in order: what
+/// each vehicle's `flatflow run --json` would have said, read back from what it recorded.
+pub fn report_of_bags(bags: &[PathBuf]) -> Result<FleetReport, FleetError> {
+    if bags.is_empty() {
+        return Err(FleetError::Empty);
+    }
+    let opts = flatflow_analysis::AnalyzeOptions::default();
+    let one = |(i, bag): (usize, &PathBuf)| {
+        let run = flatflow_analysis::analyze_bag(bag, &opts).map_err(|e| FleetError::Summary {
+            vehicle: i + 1,
+            reason: format!("{}: {e}", bag.display()),
+        })?;
+        let summary = serde_json::json!({ "metrics": run.metrics }).to_string();
+        vehicle(i + 1, bag, summary.as_bytes())
+    };
+    let vehicles = bags.iter().enumerate().map(one).collect::<Result<_, _>>()?;
+    Ok(report(vehicles))
+}
+
 fn report(vehicles: Vec<Vehicle>) -> FleetReport {
     let worst = |f: fn(&Vehicle) -> Option<f64>| vehicles.iter().filter_map(f).reduce(f64::max);
     FleetReport {

@@ -26,8 +26,8 @@ pub struct Routing {
     pub until_idle: bool,
     /// Mutual TLS with the router's identity in this directory, and access control.
     pub tls: Option<PathBuf>,
-    /// With `tls`: the namespace the access-control policy covers.
-    pub namespace: String,
+    /// With `tls`: the namespaces the access-control policy covers.
+    pub namespaces: Vec<String>,
     /// SCHED_FIFO priority, given before zenoh starts its threads.
     pub rt_priority: Option<u8>,
 }
@@ -40,16 +40,20 @@ pub fn route(r: Routing) -> Result<()> {
         eprintln!("router: SCHED_FIFO priority {p}");
     }
     let stop = interrupt_flag()?;
+    let namespaces: Vec<&str> = r.namespaces.iter().map(String::as_str).collect();
     let (tls, access_control) = match &r.tls {
         Some(dir) => (
             Some(tls_of(dir, "router")?),
-            Some(flatflow_secure::pipeline_policy(&r.namespace)?),
+            Some(flatflow_secure::pipeline_policy(&namespaces)?),
         ),
         None => (None, None),
     };
     zenoh_on_one_thread(tls.is_some(), false);
     let secure = match tls.is_some() {
-        true => format!("mutual TLS, access control for namespace {}", r.namespace),
+        true => format!(
+            "mutual TLS, access control for namespace {}",
+            namespaces.join(", ")
+        ),
         false => "plain TCP, no authentication".to_string(),
     };
     let options = ZenohOptions {
@@ -67,7 +71,7 @@ pub fn route(r: Routing) -> Result<()> {
     let (mut seen_any, mut idle_since) = (false, None::<Instant>);
     while !stop.load(Ordering::SeqCst) {
         std::thread::sleep(Duration::from_millis(50));
-        say_denials(&r.namespace);
+        say_denials(&namespaces);
         if !watch.update().is_empty() {
             seen_any = true;
             idle_since = None;
@@ -79,7 +83,7 @@ pub fn route(r: Routing) -> Result<()> {
             }
         }
     }
-    say_denials(&r.namespace);
+    say_denials(&namespaces);
     Ok(())
 }
 
@@ -93,13 +97,15 @@ fn say_ready() -> Result<()> {
 
 /// Warns of each key expression the access policy denied (first denial only): zenoh says
 /// them at trace level, and a service denied its namespace only times out.
-fn say_denials(namespace: &str) {
+fn say_denials(namespaces: &[&str]) {
     for d in Denials::of_process().take_new() {
-        let why = match d.key.starts_with(&format!("flatflow/{namespace}/")) {
+        let covered = (namespaces.iter()).any(|ns| d.key.starts_with(&format!("flatflow/{ns}/")));
+        let why = match covered {
             true => "the topic table does not allow it to this service".to_string(),
-            false => {
-                format!("the policy covers namespace {namespace} only: the router's --namespace")
-            }
+            false => format!(
+                "the policy covers namespace {} only: the router's --namespace",
+                namespaces.join(", ")
+            ),
         };
         tracing::warn!(
             "router: access denied: {} on {} from session {} ({why}); not said again for this key expression",

@@ -33,7 +33,7 @@ fn sessions(certs: Option<&Path>, ns: &str) -> (ZenohBus, ZenohBus, ZenohBus) {
         mode: Mode::Router,
         listen: vec![endpoint.clone()],
         tls: tls("router"),
-        access_control: certs.map(|_| flatflow_secure::pipeline_policy(ns).unwrap()),
+        access_control: certs.map(|_| flatflow_secure::pipeline_policy(&[ns]).unwrap()),
         ..Default::default()
     })
     .unwrap();

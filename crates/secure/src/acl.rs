@@ -12,15 +12,31 @@ pub struct Access {
     pub puts: Vec<String>,
     /// Key expressions it subscribes to.
     pub subscribes: Vec<String>,
-    /// Its liveliness token's key expression (none for a listener).
-    pub token: Option<String>,
+    /// Its liveliness tokens' key expressions (one per namespace; none for a listener).
+    pub tokens: Vec<String>,
+    /// Key expressions on which it may send and receive every kind of message: what another
+    /// router relays for its own side (none for a service).
+    pub relays: Vec<String>,
 }
 
+/// Every message kind zenoh's access control knows: a linked router forwards them all.
+const ALL_MESSAGES: [&str; 9] = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
 /// One allow rule, or nothing for an empty list of key expressions (zenoh refuses those).
-fn rule(id: String, messages: &[&str], flow: &str, keys: &[String]) -> Option<(String, Value)> {
+fn rule(id: String, messages: &[&str], flows: &[&str], keys: &[String]) -> Option<(String, Value)> {
     (!keys.is_empty()).then(|| {
         let r = json!({
-            "id": id, "permission": "allow", "flows": [flow],
+            "id": id, "permission": "allow", "flows": flows,
             "messages": messages, "key_exprs": keys,
         });
         (id, r)
@@ -31,29 +47,39 @@ fn rule(id: String, messages: &[&str], flow: &str, keys: &[String]) -> Option<(S
 /// and what the router may send out to it (egress).
 fn rules_of(a: &Access) -> Vec<(String, Value)> {
     let s = &a.service;
-    let token: Vec<String> = a.token.iter().cloned().collect();
     [
         // It publishes its topics, and hears who subscribes to them.
-        rule(format!("{s}: put"), &["put"], "ingress", &a.puts),
+        rule(format!("{s}: put"), &["put"], &["ingress"], &a.puts),
         rule(
             format!("{s}: learn subscribers"),
             &["declare_subscriber"],
-            "egress",
+            &["egress"],
             &a.puts,
         ),
         // It subscribes to its inputs and receives them.
         rule(
             format!("{s}: subscribe"),
             &["declare_subscriber"],
-            "ingress",
+            &["ingress"],
             &a.subscribes,
         ),
-        rule(format!("{s}: receive"), &["put"], "egress", &a.subscribes),
+        rule(
+            format!("{s}: receive"),
+            &["put"],
+            &["egress"],
+            &a.subscribes,
+        ),
         rule(
             format!("{s}: alive"),
             &["liveliness_token"],
-            "ingress",
-            &token,
+            &["ingress"],
+            &a.tokens,
+        ),
+        rule(
+            format!("{s}: relay"),
+            &ALL_MESSAGES,
+            &["ingress", "egress"],
+            &a.relays,
         ),
     ]
     .into_iter()
@@ -92,7 +118,8 @@ mod tests {
             service: service.into(),
             puts: keys(puts),
             subscribes: keys(subscribes),
-            token: Some(format!("ns/alive/{service}")),
+            tokens: vec![format!("ns/alive/{service}")],
+            relays: Vec::new(),
         }
     }
 

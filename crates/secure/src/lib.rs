@@ -20,5 +20,5 @@ mod pipeline;
 pub use acl::{policy, Access};
 pub use certs::{find_identity, make_identities, SecureError};
 pub use pipeline::{
-    identity_names, make_pipeline_identities, pipeline_policy, ROUTER_HOSTS, VIEWER,
+    identity_names, make_pipeline_identities, pipeline_policy, ROUTER, ROUTER_HOSTS, VIEWER,
 };

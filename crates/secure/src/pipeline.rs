@@ -35,18 +35,25 @@ pub fn make_pipeline_identities(
     let mut names: Vec<(&str, &[&str])> = (identity_names().into_iter())
         .map(|name| (name, &[][..]))
         .collect();
-    names.push(("router", &hosts));
+    names.push((ROUTER, &hosts));
     make_identities(dir, &names)?;
-    Ok(identity_names().into_iter().chain(["router"]).collect())
+    Ok(identity_names().into_iter().chain([ROUTER]).collect())
 }
 
-/// The router's `access_control` block for the pipeline in `namespace`.
-pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
+/// The router's identity (and its certificate's common name).
+pub const ROUTER: &str = "router";
+
+/// The router's `access_control` block for the pipeline in each of `namespaces` (a fleet:
+/// one per vehicle). Another router holding the router identity (one router per side,
+/// linked) relays everything in those namespaces.
+pub fn pipeline_policy(namespaces: &[&str]) -> Result<Value, BusError> {
     let keys = |topics: Vec<flatflow_msgs::TopicInfo>| -> Result<Vec<String>, BusError> {
-        topics
-            .iter()
-            .map(|t| topic_key(namespace, t.name))
+        (namespaces.iter())
+            .flat_map(|ns| topics.iter().map(move |t| topic_key(ns, t.name)))
             .collect()
+    };
+    let tokens = |service: &str| -> Result<Vec<String>, BusError> {
+        namespaces.iter().map(|ns| alive_key(ns, service)).collect()
     };
     let accesses = services()
         .iter()
@@ -55,17 +62,34 @@ pub fn pipeline_policy(namespace: &str) -> Result<Value, BusError> {
                 service: s.name.to_string(),
                 puts: keys(s.publications())?,
                 subscribes: keys(s.subscriptions())?,
-                token: Some(alive_key(namespace, s.name)?),
+                tokens: tokens(s.name)?,
+                relays: Vec::new(),
             })
         })
         .chain(std::iter::once(Ok(Access {
             service: VIEWER.into(),
             puts: Vec::new(),
             subscribes: keys(flatflow_msgs::topics::ALL.to_vec())?,
-            token: None,
+            tokens: Vec::new(),
+            relays: Vec::new(),
+        })))
+        .chain(std::iter::once(Ok(Access {
+            service: ROUTER.into(),
+            puts: Vec::new(),
+            subscribes: Vec::new(),
+            tokens: Vec::new(),
+            relays: (namespaces.iter())
+                .map(|ns| Ok(format!("{}/**", namespace_key(ns)?)))
+                .collect::<Result<_, BusError>>()?,
         })))
         .collect::<Result<Vec<_>, BusError>>()?;
     Ok(policy(&accesses))
+}
+
+/// `flatflow/<namespace>`, checked as the topic keys are.
+fn namespace_key(namespace: &str) -> Result<String, BusError> {
+    let probe = topic_key(namespace, "x")?;
+    Ok(probe.trim_end_matches("/x").to_string())
 }
 
 #[cfg(test)]
@@ -85,7 +109,7 @@ mod tests {
 
     #[test]
     fn the_viewer_hears_every_topic_and_may_not_publish() {
-        let p = pipeline_policy("lab").unwrap();
+        let p = pipeline_policy(&["lab"]).unwrap();
         let rules = p["rules"].as_array().unwrap();
         let of_viewer: Vec<&str> = (rules.iter())
             .map(|r| r["id"].as_str().unwrap())
@@ -101,7 +125,7 @@ mod tests {
 
     #[test]
     fn only_the_controller_may_command_and_only_its_consumers_and_the_viewer_hear_it() {
-        let p = pipeline_policy("lab").unwrap();
+        let p = pipeline_policy(&["lab"]).unwrap();
         let command = serde_json::json!("flatflow/lab/controller/command");
         let rules = p["rules"].as_array().unwrap();
         let holders = |suffix: &str| -> Vec<String> {
@@ -116,6 +140,37 @@ mod tests {
         assert_eq!(
             holders(": receive"),
             ["logger: receive", "plant: receive", "viewer: receive"]
+        );
+    }
+
+    #[test]
+    fn a_linked_router_relays_every_message_of_each_namespace_and_nothing_else() {
+        let p = pipeline_policy(&["vehicle-1", "vehicle-2"]).unwrap();
+        let rules = p["rules"].as_array().unwrap();
+        let of = |id: &str| rules.iter().find(|r| r["id"] == id).unwrap();
+        let relay = of("router: relay");
+        assert_eq!(
+            relay["key_exprs"],
+            serde_json::json!(["flatflow/vehicle-1/**", "flatflow/vehicle-2/**"])
+        );
+        assert_eq!(relay["flows"], serde_json::json!(["ingress", "egress"]));
+        assert!(relay["messages"]
+            .as_array()
+            .unwrap()
+            .contains(&"liveliness_token".into()));
+        let plant_puts = of("plant: put")["key_exprs"].as_array().unwrap();
+        for ns in ["vehicle-1", "vehicle-2"] {
+            let clock = serde_json::json!(format!("flatflow/{ns}/plant/clock"));
+            assert!(plant_puts.contains(&clock), "{ns}");
+        }
+        let ids: Vec<&str> = rules.iter().map(|r| r["id"].as_str().unwrap()).collect();
+        assert_eq!(
+            ids.iter().filter(|id| id.starts_with("router: ")).count(),
+            1
+        );
+        assert_eq!(
+            p["subjects"].as_array().unwrap().last().unwrap()["id"],
+            ROUTER
         );
     }
 }
