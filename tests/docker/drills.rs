@@ -19,34 +19,77 @@ const MAX_AGE: f64 = 3.0;
 /// Normal control must be back this many ticks after the repair.
 const RECOVERY_BOUND_TICKS: f64 = 30.0;
 
-const VARS: [(&str, &str); 2] = [
+pub const VARS: [(&str, &str); 2] = [
     ("FLATFLOW_REALTIME", "true"),
     ("RUST_LOG", "warn,flatflow_plant=info"),
 ];
 
-fn unix_now() -> f64 {
+pub fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(SystemTime::UNIX_EPOCH)
         .unwrap()
         .as_secs_f64()
 }
 
-/// A real-time flight under way: its project and the wall-clock time of tick 0.
-struct Flight {
-    p: Project,
+/// Where a drilled flight runs: a compose project, or a swarm stack (swarm.rs).
+pub trait Deployment {
+    /// What the service has logged so far (its stderr, where the plant's markers are).
+    fn log(&self, service: &str) -> String;
+    /// Waits for the service to exit; its exit code.
+    fn exit_code(&self, service: &str) -> i64;
+    /// The flight's bag.
+    fn bag(&self) -> std::path::PathBuf;
+}
+
+impl Deployment for Project {
+    fn log(&self, service: &str) -> String {
+        let out = std::process::Command::new("docker")
+            .args(["logs", &self.container(service)])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stderr).to_string()
+    }
+
+    fn exit_code(&self, service: &str) -> i64 {
+        let deadline = Instant::now() + Duration::from_secs(90);
+        loop {
+            let s = self.inspect(service, "{{.State.Status}} {{.State.ExitCode}}");
+            if let Some(code) = s.strip_prefix("exited ") {
+                return code.parse().unwrap();
+            }
+            assert!(Instant::now() < deadline, "{service} still {s}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    fn bag(&self) -> std::path::PathBuf {
+        Project::bag(self, "compose")
+    }
+}
+
+/// A real-time flight under way: where it runs and the wall-clock time of tick 0.
+pub struct Flight<D: Deployment = Project> {
+    pub p: D,
     t0: f64,
 }
 
 impl Flight {
-    /// Starts the flight detached (everything but `report`), waits for the plant's wall-clock
-    /// anchor of tick 0 (logged one control period before tick 0).
+    /// Starts the compose flight detached (everything but `report`), then [`Flight::anchored`].
     fn start(p: Project) -> Self {
         let up = p.run(&VARS, &["up", "-d", "plant"]);
         assert!(up.ok, "compose up -d failed:\n{}", up.text);
+        Flight::anchored(p)
+    }
+}
+
+impl<D: Deployment> Flight<D> {
+    /// Waits for the plant's wall-clock anchor of tick 0 (logged one control period before
+    /// tick 0) in a flight started in real time with `flatflow_plant=info` logs ([`VARS`]).
+    pub fn anchored(p: D) -> Self {
         let deadline = Instant::now() + Duration::from_secs(60);
         let marker = "tick 0 at unix time ";
         loop {
-            let err = logs_stderr(&p, "plant");
+            let err = p.log("plant");
             if let Some(at) = err.find(marker) {
                 let rest = &err[at + marker.len()..];
                 let t0: f64 = rest.split_whitespace().next().unwrap().parse().unwrap();
@@ -57,51 +100,33 @@ impl Flight {
         }
     }
 
-    fn tick_at(&self, unix: f64) -> f64 {
+    pub fn tick_at(&self, unix: f64) -> f64 {
         (unix - self.t0) / PERIOD_S
     }
 
     /// Sleeps until the flight is at `tick`.
-    fn wait_for_tick(&self, tick: f64) {
+    pub fn wait_for_tick(&self, tick: f64) {
         let due = self.t0 + tick * PERIOD_S - unix_now();
         if due > 0.0 {
             std::thread::sleep(Duration::from_secs_f64(due));
         }
     }
 
-    /// Waits for the service's container to exit; returns its exit code.
-    fn exit_code(&self, service: &str) -> i64 {
-        let deadline = Instant::now() + Duration::from_secs(90);
-        loop {
-            let s = self
-                .p
-                .inspect(service, "{{.State.Status}} {{.State.ExitCode}}");
-            if let Some(code) = s.strip_prefix("exited ") {
-                return code.parse().unwrap();
-            }
-            assert!(Instant::now() < deadline, "{service} still {s}");
-            std::thread::sleep(Duration::from_millis(100));
-        }
+    /// Waits for the service to exit; returns its exit code.
+    pub fn exit_code(&self, service: &str) -> i64 {
+        self.p.exit_code(service)
     }
 
-    fn realtime(&self) -> (Bag, Vec<RealtimeDiag>) {
-        let bag = Bag::open(&self.p.bag("compose")).expect("the bag opens");
+    pub fn realtime(&self) -> (Bag, Vec<RealtimeDiag>) {
+        let bag = Bag::open(&self.p.bag()).expect("the bag opens");
         let diags = bag.decode(&topics::REALTIME).unwrap();
         (bag, diags)
     }
 }
 
-fn logs_stderr(p: &Project, service: &str) -> String {
-    let out = std::process::Command::new("docker")
-        .args(["logs", &p.container(service)])
-        .output()
-        .unwrap();
-    String::from_utf8_lossy(&out.stderr).to_string()
-}
-
 /// What a drill measured on the plant's side.
 #[derive(Debug)]
-struct Gap {
+pub struct Gap {
     fault_tick: f64,
     first_failsafe: u64,
     last_failsafe: u64,
@@ -121,8 +146,8 @@ impl Gap {
 }
 
 /// The failsafe gaps the plant logs at the end of a real-time flight.
-fn plant_gaps(f: &Flight) -> Vec<(u64, u64)> {
-    let log = logs_stderr(&f.p, "plant");
+fn plant_gaps(f: &Flight<impl Deployment>) -> Vec<(u64, u64)> {
+    let log = f.p.log("plant");
     let marker = "failsafe gaps (first-last tick): ";
     let at = log
         .find(marker)
@@ -141,7 +166,12 @@ fn plant_gaps(f: &Flight) -> Vec<(u64, u64)> {
 
 /// The one failsafe gap of the flight (the plant's account), which the bag's
 /// `/plant/realtime` records agree with.
-fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f64) -> Gap {
+pub fn failsafe_gap(
+    f: &Flight<impl Deployment>,
+    d: &[RealtimeDiag],
+    fault_tick: f64,
+    repair_tick: f64,
+) -> Gap {
     let gaps = plant_gaps(f);
     assert_eq!(gaps.len(), 1, "one failsafe gap: {gaps:?}");
     let (first, last) = gaps[0];
@@ -167,7 +197,7 @@ fn failsafe_gap(f: &Flight, d: &[RealtimeDiag], fault_tick: f64, repair_tick: f6
 /// tick in progress) ticks of it, and ends within the recovery bound after the repair.
 /// `slack`: ticks more allowed before the failsafe, for a fault noted when its command is
 /// issued rather than when it has taken effect.
-fn gap_bounds(slack: f64) -> serde_json::Value {
+pub fn gap_bounds(slack: f64) -> serde_json::Value {
     serde_json::json!({
         "ticks_fault_to_failsafe": {"min": 0.0, "max": MAX_AGE + 1.0 + slack},
         "repair_to_control_s": {"max": (RECOVERY_BOUND_TICKS * PERIOD_S * 100.0).round() / 100.0},
@@ -176,7 +206,7 @@ fn gap_bounds(slack: f64) -> serde_json::Value {
 
 /// Asserts the bounds of [`gap_bounds`] on the gap, and normal control after it to the end
 /// of the flight (`d`).
-fn assert_gap_bounds(g: &Gap, d: &[RealtimeDiag], slack: f64) {
+pub fn assert_gap_bounds(g: &Gap, d: &[RealtimeDiag], slack: f64) {
     assert!(
         g.first_failsafe as f64 >= g.fault_tick,
         "no failsafe before the fault: {g:?}"
@@ -199,7 +229,7 @@ fn assert_gap_bounds(g: &Gap, d: &[RealtimeDiag], slack: f64) {
 /// Appends one drill's record to $FLATFLOW_DRILL_OUT when it is set, then renders it alone;
 /// whether the renderer finds its bounds met (the test asserts them itself afterwards, so
 /// that a run past its bounds is still recorded).
-fn record(drill: &str, figures: serde_json::Value, bounds: serde_json::Value) -> bool {
+pub fn record(drill: &str, figures: serde_json::Value, bounds: serde_json::Value) -> bool {
     let line = serde_json::json!({"drill": drill, "figures": figures, "bounds": bounds});
     eprintln!("drill {line}");
     if let Ok(path) = std::env::var("FLATFLOW_DRILL_OUT") {
@@ -251,7 +281,7 @@ fn render_alone(drill: &str, line: &serde_json::Value) -> bool {
     doc["figures"]["drills"][0]["bounds_met"] == 1
 }
 
-fn gap_figures(g: &Gap) -> serde_json::Value {
+pub fn gap_figures(g: &Gap) -> serde_json::Value {
     serde_json::json!({
         "fault_tick": (g.fault_tick * 10.0).round() / 10.0,
         "ticks_fault_to_failsafe": (g.to_failsafe() * 10.0).round() / 10.0,
@@ -262,7 +292,7 @@ fn gap_figures(g: &Gap) -> serde_json::Value {
 }
 
 /// Messages the publishers reported that the bag does not hold, per topic.
-fn lost_messages(bag: &Bag) -> (u64, Vec<String>) {
+pub fn lost_messages(bag: &Bag) -> (u64, Vec<String>) {
     let counts = bag.topics();
     let reports = bag.decode(&topics::REPORT).unwrap();
     let mut lost = (0, Vec::new());

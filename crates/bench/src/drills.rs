@@ -99,7 +99,9 @@ fn run_drills(ctx: &mut Context<'_>, runs: usize) -> Result<(String, Vec<FailedR
             Path::new("cargo"),
             ["test", "--quiet", "--locked", "--test", "docker", "drill_"],
         );
-        cmd.args(["--", "--test-threads", "1"])
+        // Ignored drills too: those that miss their bounds, kept out of the test command
+        // until they meet them, still have their figures recorded here.
+        cmd.args(["--", "--test-threads", "1", "--include-ignored"])
             .env("FLATFLOW_DRILL_OUT", &out)
             .env("FLATFLOW_PYTHON", &python);
         let result = capture(&mut cmd, "cargo test of the drills")?;

@@ -20,6 +20,7 @@ pub mod realtime;
 pub mod run;
 pub mod secure;
 pub mod soak;
+pub mod swarm;
 pub mod throughput;
 
 pub use error::{BenchError, Result};
@@ -66,6 +67,8 @@ pub enum Benchmark {
     Secure(secure::Options),
     /// Fleets across the two-network compose topology: one compose project per vehicle.
     Compose(compose::Options),
+    /// The swarm stack across two Docker engines: the lock-step bag, then real-time fleets.
+    Swarm(swarm::Options),
     /// The container fault drills, their figures rendered into docs/faults.md.
     Drills(drills::Options),
     /// CVXOPT (the paper's QP solver) on the single-axis QP Clarabel solves.
@@ -82,6 +85,7 @@ impl Benchmark {
             Benchmark::Fleet(_) => "fleet",
             Benchmark::Secure(_) => "secure",
             Benchmark::Compose(_) => "compose",
+            Benchmark::Swarm(_) => "swarm",
             Benchmark::Drills(_) => "drills",
             Benchmark::Cvxopt(_) => "cvxopt",
         }
@@ -121,6 +125,7 @@ pub fn bench(args: &BenchArgs, exe: PathBuf, progress: &mut dyn Progress) -> Res
         Benchmark::Fleet(o) => fleet::run(&mut ctx, o)?,
         Benchmark::Secure(o) => secure::run(&mut ctx, o)?,
         Benchmark::Compose(o) => compose::run(&mut ctx, o)?,
+        Benchmark::Swarm(o) => swarm::run(&mut ctx, o)?,
         Benchmark::Drills(o) => drills::run(&mut ctx, o)?,
         Benchmark::Cvxopt(o) => cvxopt::run(&mut ctx, o)?,
     };

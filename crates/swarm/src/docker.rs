@@ -29,7 +29,18 @@ impl Docker {
 
     /// Runs `docker ARGS` on this engine; its stdout, or what it said when it failed.
     pub fn run(&self, args: &[&str]) -> Result<String, SwarmError> {
+        self.run_with(args, &[])
+    }
+
+    /// [`Docker::run`] with `env` added to the command's environment.
+    pub fn run_with(&self, args: &[&str], env: &[(&str, &str)]) -> Result<String, SwarmError> {
+        self.output(args, env).map(|(stdout, _)| stdout)
+    }
+
+    /// Runs `docker ARGS` with `env`; its stdout and stderr, or what it said when it failed.
+    fn output(&self, args: &[&str], env: &[(&str, &str)]) -> Result<(String, String), SwarmError> {
         let mut c = Command::new("docker");
+        c.envs(env.iter().copied());
         if let Some(h) = &self.host {
             c.args(["-H", h]);
         }
@@ -39,11 +50,12 @@ impl Docker {
             output: e.to_string(),
         })?;
         let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
         match out.status.success() {
-            true => Ok(text),
+            true => Ok((text, err)),
             false => Err(SwarmError::Docker {
                 command,
-                output: text + &String::from_utf8_lossy(&out.stderr),
+                output: text + &err,
             }),
         }
     }
@@ -181,14 +193,19 @@ impl Task {
         self.current.starts_with("Complete")
     }
 
-    /// It will not run (again): failed, rejected, shut down, or complete.
+    /// It is not running and will not: complete, failed, rejected or shut down.
     pub fn over(&self) -> bool {
-        ["Complete", "Failed", "Rejected", "Shutdown", "Orphaned"]
-            .iter()
-            .any(|s| self.current.starts_with(s))
-            && self.desired != "Running"
+        [
+            "Complete", "Failed", "Rejected", "Shutdown", "Orphaned", "Remove",
+        ]
+        .iter()
+        .any(|s| self.current.starts_with(s))
     }
 }
+
+/// How long the tasks of a service must all have been over, none complete, before it counts
+/// as given up: longer than the stack's restart delay (`flatflow_swarm::stack`).
+const SETTLE: Duration = Duration::from_secs(10);
 
 /// A deployed stack: removed, with its networks, secrets and configs, when dropped.
 #[derive(Debug)]
@@ -200,11 +217,17 @@ pub struct Stack {
 }
 
 impl Stack {
-    /// `docker stack deploy --resolve-image never -c FILE NAME` (images are local: there
-    /// is no registry to resolve them in).
-    pub fn deploy(manager: &Docker, file: &Path, name: &str) -> Result<Stack, SwarmError> {
+    /// `docker stack deploy --resolve-image never -c FILE NAME` with `env` added to the
+    /// variables the stack file's `${...}` read (images are local: there is no registry to
+    /// resolve them in).
+    pub fn deploy(
+        manager: &Docker,
+        file: &Path,
+        name: &str,
+        env: &[(&str, &str)],
+    ) -> Result<Stack, SwarmError> {
         let file = file.display().to_string();
-        manager.run(&[
+        let args = [
             "stack",
             "deploy",
             "--resolve-image",
@@ -212,7 +235,8 @@ impl Stack {
             "-c",
             &file,
             name,
-        ])?;
+        ];
+        manager.run_with(&args, env)?;
         Ok(Stack {
             name: name.to_string(),
             manager: manager.clone(),
@@ -232,7 +256,12 @@ impl Stack {
                 let f: Vec<&str> = l.split('\t').collect();
                 (f.len() == 5).then(|| Task {
                     id: f[0].into(),
-                    name: f[1].into(),
+                    // `docker stack ps` indents a slot's earlier tasks with `\\_`.
+                    name: f[1]
+                        .trim_start()
+                        .trim_start_matches("\\_")
+                        .trim_start()
+                        .into(),
                     desired: f[2].into(),
                     current: f[3].into(),
                     error: f[4].into(),
@@ -241,15 +270,27 @@ impl Stack {
             .collect())
     }
 
-    /// Waits until the tasks of `services` are over (or `limit` passes): the tasks then.
+    /// Waits until every task slot of `services` (of every service, if empty) has completed,
+    /// or their tasks have all been over for [`SETTLE`] without (a restart that failed for
+    /// good), or `limit` passes: the stack's tasks then.
     pub fn wait_over(&self, services: &[&str], limit: Duration) -> Result<Vec<Task>, SwarmError> {
         let start = Instant::now();
+        let mut idle_since = None::<Instant>;
         loop {
             let tasks = self.tasks()?;
-            let of = |t: &&Task| services.contains(&t.service(&self.name));
+            let of = |t: &&Task| services.is_empty() || services.contains(&t.service(&self.name));
             let watched: Vec<&Task> = tasks.iter().filter(of).collect();
-            if !watched.is_empty() && watched.iter().all(|t| t.over()) {
+            let done = |name: &str| watched.iter().any(|t| t.name == name && t.complete());
+            if !watched.is_empty() && watched.iter().all(|t| done(&t.name)) {
                 return Ok(tasks);
+            }
+            match !watched.is_empty() && watched.iter().all(|t| t.over()) {
+                true => {
+                    if idle_since.get_or_insert_with(Instant::now).elapsed() >= SETTLE {
+                        return Ok(tasks);
+                    }
+                }
+                false => idle_since = None,
             }
             if start.elapsed() > limit {
                 return Err(SwarmError::Timeout {
@@ -269,11 +310,14 @@ impl Stack {
         Ok(id.trim().to_string())
     }
 
-    /// The logs of a service (what its tasks printed).
+    /// The logs of a service: what its tasks printed on stdout, then on stderr (`docker
+    /// service logs` keeps the two streams apart).
     pub fn logs(&self, service: &str) -> String {
         let name = format!("{}_{service}", self.name);
-        let out = self.manager.run(&["service", "logs", "--raw", &name]);
-        out.unwrap_or_else(|e| e.to_string())
+        let out = self
+            .manager
+            .output(&["service", "logs", "--raw", &name], &[]);
+        out.map_or_else(|e| e.to_string(), |(stdout, stderr)| stdout + &stderr)
     }
 
     /// What of the stack is still there: services, networks, secrets, configs.

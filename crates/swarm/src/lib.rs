@@ -3,8 +3,10 @@
 //! from, and the identities its secrets are made from.
 
 pub mod bundle;
+pub mod cluster;
 pub mod docker;
 pub mod stack;
+pub mod worker;
 
 pub use bundle::{write_bundle, Bundle};
 pub use stack::{stack_of, Role, StackOptions};
@@ -63,6 +65,9 @@ pub enum SwarmError {
         /// The state seen last.
         tasks: Vec<String>,
     },
+    /// The second engine could not be set up.
+    #[error("second Docker engine: {0}")]
+    Worker(String),
     /// The identities cannot be made.
     #[error(transparent)]
     Identities(#[from] flatflow_secure::SecureError),

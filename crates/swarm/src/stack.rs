@@ -248,17 +248,24 @@ fn role_of(name: &str, s: &Value) -> Result<Role, SwarmError> {
     }
 }
 
+/// How long swarm waits before it restarts a failed task (its default is 5 s).
+pub const RESTART_DELAY: &str = "2s";
+
 /// Who is restarted when its task fails. A router, always: its clients reconnect. A
 /// service, a few times: a container may fail to start (moby#48783: the secrets mount
-/// races when many start at once); the handshake is at the start of a flight, so a
-/// service restarted mid-flight does not rejoin it. Never the logger: a second logger
-/// would write over the bag that holds the first part of the flight.
+/// races when many start at once), and in real time a service restarted mid-flight joins
+/// as a late greeter while the plant hovers (docs/faults.md, the controller drill). Never
+/// the logger: a second logger would write over the bag that holds the first part.
 fn restart_of(service: &str) -> Value {
     match service {
-        ROUTER => map([("condition", "on-failure".into())]),
+        ROUTER => map([
+            ("condition", "on-failure".into()),
+            ("delay", RESTART_DELAY.into()),
+        ]),
         "logger" => map([("condition", "none".into())]),
         _ => map([
             ("condition", "on-failure".into()),
+            ("delay", RESTART_DELAY.into()),
             ("max_attempts", 3u64.into()),
         ]),
     }

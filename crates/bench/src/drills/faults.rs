@@ -156,11 +156,13 @@ const PROSE: &str = r#"# Fault drills
 
 Produced by `{command}`. Machine: {machine}.
 
-The drills of `tests/docker/drills.rs`, each on compose.yaml's default flight in real time
-(`FLATFLOW_REALTIME=true`: FMPC on test trajectory 1, 176 ticks of 100 ms, plant failsafe
-after `--max-command-age` 3 ticks without a fresh command), with real containers and the
-docker commands a user would type. The same drills run in the README's test command, which
-asserts their bounds (in ticks and messages) on every submission.
+The drills of `tests/docker/drills.rs` (compose) and `tests/docker/swarm.rs` (the swarm
+stack on two Docker engines, the vehicle's in a network namespace; names starting with
+`swarm:`), each on the default flight in real time (`FLATFLOW_REALTIME=true`: FMPC on test
+trajectory 1, 176 ticks of 100 ms, plant failsafe after `--max-command-age` 3 ticks without
+a fresh command), with real containers and the docker commands a user would type. The same
+drills run in the README's test command, which asserts their bounds (in ticks and messages)
+on every submission.
 
 How the figures are measured: the plant logs the Unix time of tick 0; the test notes the
 Unix time of each docker command, so a fault and its repair land on a (fractional) tick.
