@@ -237,9 +237,6 @@ fn drill_swarm_vehicle_router_killed_and_restarted_by_swarm() {
 }
 
 #[test]
-#[ignore = "misses its bound: control returns about 3.2 s after swarm's new ground router runs \
-            (bound 3 s), the vehicle router relinking on zenoh's default 1-4 s backoff; \
-            `flatflow bench drills` runs it and records the figures in docs/faults.md"]
 fn drill_swarm_ground_router_killed_and_restarted_by_swarm() {
     router_killed("router", "swarm: ground router killed, swarm restarts it");
 }

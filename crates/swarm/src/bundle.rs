@@ -3,7 +3,7 @@
 //! `certs` services make inside volumes, made here on the deploying machine instead; the
 //! secrets then reach only the services that mount them, on whatever node they run.
 
-use crate::stack::{stack_of, StackOptions, GROUND_ROUTER_HOST, RUN_FILE};
+use crate::stack::{stack_of, StackOptions, GROUND_ROUTER_HOST, RUN_FILE, VEHICLE_ROUTER};
 use crate::SwarmError;
 use serde_yaml::Value;
 use std::path::{Path, PathBuf};
@@ -55,7 +55,7 @@ pub fn write_bundle(
     write(dir.join(RUN_FILE), run_toml)?;
     let made = flatflow_secure::make_pipeline_identities(
         &dir.join("certs"),
-        &[GROUND_ROUTER_HOST.to_string()],
+        &[GROUND_ROUTER_HOST.to_string(), VEHICLE_ROUTER.to_string()],
     )?;
     let services: Vec<String> = (stack["services"].as_mapping().into_iter().flatten())
         .filter_map(|(k, _)| k.as_str().map(str::to_string))

@@ -23,7 +23,7 @@ pub const ROUTER: &str = "router";
 /// The vehicle side's router.
 pub const VEHICLE_ROUTER: &str = "router-vehicle";
 /// The ground router's name on the routers' link (the vehicle router connects to it), which
-/// its certificate therefore carries.
+/// the router certificate therefore carries, as it does [`VEHICLE_ROUTER`].
 pub const GROUND_ROUTER_HOST: &str = "router-ground";
 /// The network only the two routers share.
 pub const LINK: &str = "link";
@@ -187,7 +187,11 @@ fn routers(
         }
     }
     let aliased = |alias: &str| map([("aliases", seq([alias]))]);
-    let mut ground = base(s, environment(s), command.clone());
+    // Each router connects to the other: whichever swarm replaces links at its start, rather
+    // than when the survivor's next retry (zenoh's 1-4 s backoff) finds it.
+    let mut ground_command = command.clone();
+    ground_command.extend(["--connect".into(), format!("tls/{VEHICLE_ROUTER}:{port}")]);
+    let mut ground = base(s, environment(s), ground_command);
     ground.insert(
         "networks".into(),
         map([
@@ -560,6 +564,9 @@ mod tests {
         let command = vehicle["command"].as_sequence().unwrap();
         let connect = command.iter().position(|a| a == "--connect").unwrap();
         assert_eq!(command[connect + 1], "tls/router-ground:7447");
+        let back = ground["command"].as_sequence().unwrap();
+        let connect = back.iter().position(|a| a == "--connect").unwrap();
+        assert_eq!(back[connect + 1], "tls/router-vehicle:7447");
         assert_eq!(
             ground["deploy"]["restart_policy"]["condition"],
             "on-failure"
