@@ -37,9 +37,9 @@ pub fn read_compose(path: &Path) -> Result<Value, SwarmError> {
     Ok(v)
 }
 
-/// Writes into `dir` the stack of `compose`, the run file `run_toml` and fresh identities
-/// (a new CA each time: swarm secrets cannot change under a deployed stack, so deploy a new
-/// bundle after `docker stack rm`).
+/// Writes into `dir` the stack of `compose`, the run file `run_toml` and fresh identities (a
+/// new CA each time: swarm secrets cannot change under a deployed stack, so deploy a new
+/// bundle after `docker stack rm`), and makes the bag directory `o.bags` if it is missing.
 pub fn write_bundle(
     compose: &Path,
     dir: &Path,
@@ -53,6 +53,12 @@ pub fn write_bundle(
             .map_err(|source| SwarmError::Write { path, source })
     };
     write(dir.join(RUN_FILE), run_toml)?;
+    // Swarm refuses a bind mount whose source is missing; made here, it is there when the
+    // logger runs on this machine (on another node, make it there).
+    std::fs::create_dir_all(&o.bags).map_err(|source| SwarmError::Write {
+        path: o.bags.clone(),
+        source,
+    })?;
     let made = flatflow_secure::make_pipeline_identities(
         &dir.join("certs"),
         &[GROUND_ROUTER_HOST.to_string(), VEHICLE_ROUTER.to_string()],
