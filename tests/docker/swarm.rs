@@ -214,14 +214,26 @@ fn router_killed(service: &str, drill: &str) {
     f.p.container(service, Some(&old));
     let repair = f.tick_at(unix_now());
     assert_eq!(f.exit_code("plant"), 0, "the plant flies through the gap");
+    let started = ("router_tasks_started", f.p.tasks_of(service).len());
+    record_gap(&f, drill, (fault, repair), started);
+}
+
+/// Once the flight is over: the failsafe gap between `fault` and `repair`, the messages lost
+/// and the logger's exit, with `what_swarm_did`, recorded and held to the compose bounds.
+fn record_gap(
+    f: &Flight<OnSwarm>,
+    drill: &str,
+    (fault, repair): (f64, f64),
+    what_swarm_did: (&str, usize),
+) {
     let logger = f.exit_code("logger");
     let (bag, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair);
+    let g = failsafe_gap(f, &d, fault, repair);
     let (lost, which) = lost_messages(&bag);
     let mut figures = gap_figures(&g);
     figures["messages_lost"] = lost.into();
     figures["logger_exit"] = logger.into();
-    figures["router_tasks_started"] = f.p.tasks_of(service).len().into();
+    figures[what_swarm_did.0] = what_swarm_did.1.into();
     figures["lost_per_topic"] = which.into();
     let met = record(drill, figures, gap_bounds(0.0));
     assert_gap_bounds(&g, &d, 0.0);
@@ -252,17 +264,7 @@ fn drill_swarm_network_between_the_engines_cut_for_two_seconds() {
     worker.set_link(true).unwrap();
     let repair = f.tick_at(unix_now());
     assert_eq!(f.exit_code("plant"), 0, "the plant flies through the cut");
-    let logger = f.exit_code("logger");
-    let (bag, d) = f.realtime();
-    let g = failsafe_gap(&f, &d, fault, repair);
-    let (lost, which) = lost_messages(&bag);
-    let mut figures = gap_figures(&g);
-    figures["messages_lost"] = lost.into();
-    figures["logger_exit"] = logger.into();
-    figures["tasks_started"] = f.p.stack.tasks().unwrap().len().into();
-    figures["lost_per_topic"] = which.into();
+    let started = ("tasks_started", f.p.stack.tasks().unwrap().len());
     let drill = "swarm: network between the engines cut for 2 s";
-    let met = record(drill, figures, gap_bounds(0.0));
-    assert_gap_bounds(&g, &d, 0.0);
-    assert!(met, "the renderer finds the bounds met");
+    record_gap(&f, drill, (fault, repair), started);
 }

@@ -127,27 +127,18 @@ impl Swarm {
     pub fn label(&self, id: &str, roles: &[Role]) -> Result<(), SwarmError> {
         for role in [Role::Vehicle, Role::Ground] {
             let label = format!("flatflow.{}", role.name());
-            let args = match roles.contains(&role) {
-                true => vec![
-                    "node",
-                    "update",
-                    "--label-add",
-                    &format!("{label}=true"),
-                    id,
-                ]
-                .into_iter()
-                .map(String::from)
-                .collect::<Vec<_>>(),
-                false => ["node", "update", "--label-rm", &label, id]
-                    .map(String::from)
-                    .to_vec(),
+            let wanted = roles.contains(&role);
+            let change = match wanted {
+                true => ["--label-add".to_string(), format!("{label}=true")],
+                false => ["--label-rm".to_string(), label],
             };
-            let args: Vec<&str> = args.iter().map(String::as_str).collect();
             // Removing a label a node does not carry fails; that is the state wanted.
-            if let Err(e) = self.manager.run(&args) {
-                if roles.contains(&role) {
-                    return Err(e);
-                }
+            match self
+                .manager
+                .run(&["node", "update", &change[0], &change[1], id])
+            {
+                Err(e) if wanted => return Err(e),
+                _ => {}
             }
         }
         Ok(())
