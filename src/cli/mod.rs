@@ -8,6 +8,7 @@ mod fleet;
 mod identify;
 mod replay;
 mod resim;
+mod ros2;
 mod router;
 mod run;
 mod secure;
@@ -68,6 +69,9 @@ enum Command {
     Swarm(swarm::SwarmArgs),
     /// A Foxglove live view of a running flight (listening only).
     View(view::ViewArgs),
+    /// ROS 2: a flight's topics for ROS 2 nodes over rmw_zenoh, and the flatflow_msgs package.
+    #[command(subcommand)]
+    Ros2(ros2::Ros2Command),
     /// Republish a bag's topics over iceoryx2 or zenoh (and to a Foxglove live view).
     Replay(replay::ReplayArgs),
     /// Re-run one service on a bag's recorded inputs and compare its outputs.
@@ -134,6 +138,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Topic(c) => topic::main(c),
         Command::Replay(a) => replay::main(a),
         Command::View(a) => view::main(a),
+        Command::Ros2(c) => ros2::main(c),
         Command::Resim(a) => resim::main(a),
         Command::Study(a) => study::main(a),
         #[cfg(feature = "lab")]
@@ -191,6 +196,10 @@ mod tests {
             "flatflow seeds --k 10 --flight-seeds 3",
             "flatflow seeds --report-only",
             "flatflow train --arch dnn --seed 3 --split-seed 1",
+            "flatflow ros2 bridge --transport zenoh --mode client --connect tcp/127.0.0.1:7447",
+            "flatflow ros2 bridge --transport zenoh --namespace v1 --domain 3 --accept reference",
+            "flatflow ros2 package --out /tmp/flatflow_msgs",
+            "flatflow ros2 check ros2/flatflow_msgs",
         ];
         for line in ok {
             Cli::try_parse_from(line.split_whitespace()).unwrap_or_else(|e| panic!("{line}: {e}"));

@@ -204,6 +204,14 @@ pub fn gap_bounds(slack: f64) -> serde_json::Value {
     })
 }
 
+/// [`gap_bounds`] and nothing lost: what a router restart or a cut link drops, the logger
+/// recovers from the publishers' caches.
+pub fn no_loss_bounds(slack: f64) -> serde_json::Value {
+    let mut b = gap_bounds(slack);
+    b["messages_lost"] = serde_json::json!({"max": 0.0});
+    b
+}
+
 /// Asserts the bounds of [`gap_bounds`] on the gap, and normal control after it to the end
 /// of the flight (`d`).
 pub fn assert_gap_bounds(g: &Gap, d: &[RealtimeDiag], slack: f64) {
@@ -405,8 +413,9 @@ fn drill_router_restarted_mid_flight() {
     figures["messages_lost"] = lost.into();
     figures["logger_exit"] = logger.into();
     figures["lost_per_topic"] = which.into();
-    let met = record("router restarted", figures, gap_bounds(slack));
+    let met = record("router restarted", figures, no_loss_bounds(slack));
     assert_gap_bounds(&g, &d, slack);
+    assert_eq!((lost, logger), (0, 0), "the logger recovered every message");
     assert!(met, "the renderer finds the bounds met");
 }
 

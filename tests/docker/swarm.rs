@@ -3,12 +3,12 @@
 //! equal to the in-process flight, and `docker stack rm` leaving nothing behind; and drills
 //! in real time on two engines (the vehicle's a second engine in a network namespace,
 //! `flatflow_swarm::worker`): either side's router killed (swarm restarts it), the network
-//! between the engines cut for 2 s. Their records go where the compose drills' go
+//! between the engines cut for 2 s, the vehicle node drained. Their records go where the compose drills' go
 //! (drills.rs, docs/faults.md). The two-engine lock-step flight and the fleets' capacity are
 //! `flatflow bench swarm`.
 
 use super::drills::{
-    assert_gap_bounds, failsafe_gap, gap_bounds, gap_figures, lost_messages, record, unix_now,
+    assert_gap_bounds, failsafe_gap, gap_figures, lost_messages, no_loss_bounds, record, unix_now,
     Deployment, Flight, VARS,
 };
 use super::project::{clear_variables, engine, skip};
@@ -202,6 +202,20 @@ impl Deployment for OnSwarm {
     }
 }
 
+/// The last lines of each service's logs, on stderr: what a failed drill shows.
+fn say_logs(p: &OnSwarm, services: &[&str]) {
+    for service in services {
+        let log = p.stack.logs(service);
+        let tail: Vec<&str> = log.lines().rev().take(40).collect();
+        let tail: Vec<&str> = tail.into_iter().rev().collect();
+        eprintln!(
+            "--- {service} (last {} lines)\n{}",
+            tail.len(),
+            tail.join("\n")
+        );
+    }
+}
+
 /// Kills `service`'s container (SIGKILL: swarm sees it fail and starts a new one after the
 /// stack's restart delay) at tick 40; records the failsafe gap, the messages lost and what
 /// swarm did.
@@ -235,8 +249,15 @@ fn record_gap(
     figures["logger_exit"] = logger.into();
     figures[what_swarm_did.0] = what_swarm_did.1.into();
     figures["lost_per_topic"] = which.into();
-    let met = record(drill, figures, gap_bounds(0.0));
+    let met = record(drill, figures, no_loss_bounds(0.0));
+    if !met {
+        say_logs(
+            &f.p,
+            &["router", "router-vehicle", "logger", "plant", "controller"],
+        );
+    }
     assert_gap_bounds(&g, &d, 0.0);
+    assert_eq!((lost, logger), (0, 0), "the logger recovered every message");
     assert!(met, "the renderer finds the bounds met");
 }
 
@@ -267,4 +288,56 @@ fn drill_swarm_network_between_the_engines_cut_for_two_seconds() {
     let started = ("tasks_started", f.p.stack.tasks().unwrap().len());
     let drill = "swarm: network between the engines cut for 2 s";
     record_gap(&f, drill, (fault, repair), started);
+}
+
+/// The logger's silence limit (the services' `--timeout`, 10 s), its shortfall wait (2 s)
+/// and 3 s of slack for the tasks' shutdown, in ticks.
+const BAG_FINISHED_BOUND_TICKS: f64 = 150.0;
+
+/// The vehicle node drained at tick 40 (`docker node update --availability drain`): swarm
+/// stops the vehicle's tasks and, the only vehicle node gone, keeps their replacements
+/// pending instead of placing them on the ground node; the logger finishes the bag, every
+/// tick up to the drain in it.
+#[test]
+fn drill_swarm_vehicle_node_drained_mid_flight() {
+    let Some(f) = OnSwarm::start() else { return };
+    let cluster = &f.p.cluster;
+    f.wait_for_tick(40.0);
+    let drain = [
+        "node",
+        "update",
+        "--availability",
+        "drain",
+        &cluster.vehicle,
+    ];
+    cluster.swarm.manager.run(&drain).unwrap();
+    let fault = f.tick_at(unix_now());
+    let logger = f.exit_code("logger");
+    let finished = f.tick_at(unix_now());
+    let (_, d) = f.realtime();
+    let before = fault.floor() as u64;
+    let recorded_before = d.iter().filter(|r| r.tick < before).count() as u64;
+    let plant = f.p.tasks_of("plant");
+    let pending = plant.iter().filter(|t| t.current.starts_with("Pending"));
+    let running = plant.iter().filter(|t| t.current.starts_with("Running"));
+    let on_ground = running
+        .filter(|t| f.p.stack.node_of(t).unwrap() == cluster.ground)
+        .count();
+    let figures = serde_json::json!({
+        "fault_tick": fault,
+        "ticks_lost_before_the_drain": before - recorded_before,
+        "last_tick_recorded": d.last().map_or(0, |r| r.tick),
+        "logger_exit": logger,
+        "drain_to_bag_finished_ticks": ((finished - fault) * 10.0).round() / 10.0,
+        "plant_tasks_pending": pending.count(),
+        "plant_tasks_on_ground": on_ground,
+    });
+    let bounds = serde_json::json!({
+        "ticks_lost_before_the_drain": {"max": 0.0},
+        "drain_to_bag_finished_ticks": {"max": BAG_FINISHED_BOUND_TICKS},
+        "plant_tasks_pending": {"min": 1.0},
+        "plant_tasks_on_ground": {"max": 0.0},
+    });
+    let drill = "swarm: vehicle node drained";
+    assert!(record(drill, figures.clone(), bounds), "{figures}");
 }

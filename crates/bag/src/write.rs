@@ -9,6 +9,30 @@ use std::fs::{self, File};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+/// The channel metadata key rosbag2 reads a topic's QoS from.
+const OFFERED_QOS_KEY: &str = "offered_qos_profiles";
+
+/// The QoS every channel offers, in the form rosbag2's MCAP storage writes (Jazzy:
+/// `serialize_rclcpp_qos_vector`, yaml-cpp's dump of one `rclcpp::QoS`, policies as names):
+/// reliable, volatile, keep-last, the rest as rosbag2's default offer (`rmw_qos_profile_default`:
+/// durations unspecified, liveliness system default).
+// Depth 128: what a subscriber queues per publisher on the default transport (iceoryx2).
+const OFFERED_QOS_PROFILES: &str = "- history: keep_last
+  depth: 128
+  reliability: reliable
+  durability: volatile
+  deadline:
+    sec: 0
+    nsec: 0
+  lifespan:
+    sec: 0
+    nsec: 0
+  liveliness: system_default
+  liveliness_lease_duration:
+    sec: 0
+    nsec: 0
+  avoid_ros_namespace_conventions: false";
+
 /// How a [`BagWriter`] chunks and flushes.
 ///
 /// A flush ends the current chunk and hands everything written so far to the OS, so a
@@ -286,9 +310,10 @@ impl BagWriter {
             .mcap
             .add_schema(type_name, SCHEMA_ENCODING, schema.as_bytes())
             .map_err(write_error)?;
+        let qos = BTreeMap::from([(OFFERED_QOS_KEY.to_owned(), OFFERED_QOS_PROFILES.to_owned())]);
         let id = self
             .mcap
-            .add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())
+            .add_channel(schema_id, topic, MESSAGE_ENCODING, &qos)
             .map_err(write_error)?;
         self.channels.push(Channel {
             topic: topic.to_owned(),
@@ -328,4 +353,104 @@ fn create_file(path: &Path) -> Result<File, BagError> {
         fs::create_dir_all(parent).map_err(create_error)?;
     }
     File::create(path).map_err(create_error)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use flatflow_msgs::{topics, viz, Measurement, TrueState};
+
+    /// A bag with two pipeline topics and a derived one, as bytes.
+    fn written_bag() -> Vec<u8> {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("qos.mcap");
+        let mut bag = BagWriter::create(&path, &BTreeMap::new()).expect("creates");
+        let measurement = Measurement::default();
+        let state = TrueState::default();
+        bag.write_msg(&topics::MEASUREMENT, &measurement)
+            .expect("writes");
+        bag.write_msg(&topics::TRUE_STATE, &state).expect("writes");
+        let tf = viz::tf_from_true_state(&state);
+        bag.write_ros(viz::TF_TOPIC, 0, &tf).expect("writes");
+        bag.finish().expect("finishes");
+        fs::read(&path).expect("reads back")
+    }
+
+    /// The `key: value` entries of a YAML block, by indentation, as (indent, key, value).
+    fn yaml_entries(text: &str) -> Vec<(usize, String, String)> {
+        let mut entries = Vec::new();
+        for line in text.lines() {
+            let item = line.strip_prefix("- ").unwrap_or(line);
+            let indent = if line.starts_with("- ") {
+                2
+            } else {
+                line.len() - line.trim_start().len()
+            };
+            let (key, value) = item
+                .trim()
+                .split_once(':')
+                .expect("every line is `key: value`");
+            entries.push((indent, key.to_owned(), value.trim().to_owned()));
+        }
+        entries
+    }
+
+    #[test]
+    fn every_channel_offers_its_qos_as_rosbag2_writes_it() {
+        let bytes = written_bag();
+        let summary = mcap::Summary::read(&bytes)
+            .expect("reads")
+            .expect("has a summary");
+        assert_eq!(summary.channels.len(), 3);
+        for channel in summary.channels.values() {
+            let qos = &channel.metadata[OFFERED_QOS_KEY];
+            assert!(
+                qos.starts_with("- ") && !qos.ends_with('\n'),
+                "{}: one YAML list item",
+                channel.topic
+            );
+            let entries = yaml_entries(qos);
+            let top: Vec<(&str, &str)> = (entries.iter())
+                .filter(|(indent, ..)| *indent == 2)
+                .map(|(_, k, v)| (k.as_str(), v.as_str()))
+                .collect();
+            let keys: Vec<&str> = top.iter().map(|(k, _)| *k).collect();
+            assert_eq!(
+                keys,
+                [
+                    "history",
+                    "depth",
+                    "reliability",
+                    "durability",
+                    "deadline",
+                    "lifespan",
+                    "liveliness",
+                    "liveliness_lease_duration",
+                    "avoid_ros_namespace_conventions"
+                ]
+            );
+            let value = |key: &str| top.iter().find(|(k, _)| *k == key).map(|(_, v)| *v);
+            assert_eq!(value("history"), Some("keep_last"));
+            assert_eq!(value("reliability"), Some("reliable"));
+            assert_eq!(value("durability"), Some("volatile"));
+            assert!(value("depth")
+                .and_then(|d| d.parse::<u32>().ok())
+                .is_some_and(|d| d > 0));
+            let durations: Vec<&str> = (entries.iter())
+                .filter(|(indent, ..)| *indent == 4)
+                .map(|(_, k, _)| k.as_str())
+                .collect();
+            assert_eq!(durations, ["sec", "nsec", "sec", "nsec", "sec", "nsec"]);
+        }
+    }
+
+    #[test]
+    fn the_header_declares_the_ros2_profile() {
+        let bytes = written_bag();
+        let first = mcap::read::LinearReader::new(&bytes).expect("opens").next();
+        match first {
+            Some(Ok(mcap::records::Record::Header(header))) => assert_eq!(header.profile, "ros2"),
+            other => panic!("the first record is not a header: {other:?}"),
+        }
+    }
 }

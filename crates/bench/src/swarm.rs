@@ -28,6 +28,9 @@ const STACK: &str = "flatflow-bench";
 /// The longest one flight may take: a real-time test-1 flight is about 20 s, plus start-up
 /// of every container (slower with many) and the handshake.
 const FLIGHT_LIMIT: Duration = Duration::from_secs(300);
+/// How long the routers have to leave once the pipeline's services are over (they exit 1 s
+/// after the last service token is gone); one still running is counted as not complete.
+const ROUTERS_IDLE: Duration = Duration::from_secs(30);
 
 /// `flatflow bench swarm`.
 #[derive(Debug, Clone, clap::Args)]
@@ -163,7 +166,12 @@ fn fly_into(ctx: &Context<'_>, c: &Cluster, dir: &Path, f: &mut Flight) -> Resul
         if f.realtime { "true" } else { "false" },
     )];
     let mut stack = Stack::deploy(&c.swarm.manager, &stack_file, STACK, &env).map_err(swarm_err)?;
-    let tasks = stack.wait_over(&[], FLIGHT_LIMIT);
+    let services = flatflow_msgs::ServiceKind::ALL.map(|k| k.name());
+    let tasks = (stack.wait_over(&services, FLIGHT_LIMIT)).and_then(|_| {
+        stack
+            .wait_over(&[], ROUTERS_IDLE)
+            .or_else(|_| stack.tasks())
+    });
     let tasks = match tasks {
         Ok(t) => t,
         Err(e) => {

@@ -28,6 +28,12 @@
 //!   A remote publisher blocked for more than 5 s (zenoh's
 //!   `transport/link/tx/queue/congestion_control/block/wait_before_close`) closes its session
 //!   to that peer: messages are then lost, and the peer must reconnect.
+//! - With [`ZenohOptions::recovery`] (real time), nothing a publisher sent is lost for the
+//!   logger while the publisher lives and its last [`RECOVERY_DEPTH`] messages span the
+//!   outage: it keeps them, and the raw subscriber asks for those it missed (a router restarted, a link cut, a message
+//!   dropped on congestion) once the publisher's heartbeat reaches it again. The keys under
+//!   `<topic key>/@adv/**` carry that exchange (zenoh-ext's advanced publisher: heartbeats,
+//!   the cache's queryable); replies come on the topic's own key.
 //! - A subscriber sees what is published after its declaration has reached the publisher's
 //!   session: immediately in one session, after a round trip across sessions.
 //!   [`ZenohPublisher::wait_for_subscribers`] waits for that.
@@ -50,7 +56,9 @@ mod ports;
 
 pub use alive::AliveWatch;
 pub use options::{run_on_one_thread, Mode, ZenohOptions, ZenohTls};
-pub use ports::{ZenohPublisher, ZenohRaw, ZenohSubscriber, QUEUE_DEPTH};
+pub use ports::{
+    ZenohPublisher, ZenohRaw, ZenohSubscriber, HEARTBEAT, QUEUE_DEPTH, RECOVERY_DEPTH,
+};
 
 use flatflow_bus::{Bus, BusError};
 use flatflow_msgs::{topics, Message, Topic};
@@ -68,6 +76,7 @@ pub struct ZenohBus {
     session: Session,
     prefix: Arc<str>,
     congestion: zenoh::qos::CongestionControl,
+    recovery: bool,
     _alive: Option<Arc<zenoh::liveliness::LivelinessToken>>,
 }
 
@@ -112,6 +121,7 @@ impl ZenohBus {
             session,
             prefix: prefix.into(),
             congestion,
+            recovery: options.recovery,
             _alive: alive,
         })
     }
@@ -196,7 +206,8 @@ impl Bus for ZenohBus {
 
     fn publisher<M: Message>(&self, topic: Topic<M>) -> Result<Self::Pub<M>, BusError> {
         let congestion = congestion_for(topic.name, self.congestion);
-        ZenohPublisher::new(&self.session, self.key_expr(topic.name), topic, congestion)
+        let key = self.key_expr(topic.name);
+        ZenohPublisher::new(&self.session, key, topic, congestion, self.recovery)
     }
 
     fn subscriber<M: Message>(&self, topic: Topic<M>) -> Result<Self::Sub<M>, BusError> {
@@ -205,7 +216,7 @@ impl Bus for ZenohBus {
 
     fn raw_subscriber(&self, topics: &[&'static str]) -> Result<Self::Raw, BusError> {
         let keyed: Vec<_> = topics.iter().map(|&t| (t, self.key_expr(t))).collect();
-        ZenohRaw::new(&self.session, &keyed)
+        ZenohRaw::new(&self.session, &keyed, self.recovery)
     }
 }
 

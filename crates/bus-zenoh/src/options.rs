@@ -33,6 +33,9 @@ pub fn run_on_one_thread() {
     }
 }
 
+/// Batches of a link's data queue with recovery and in a router: room for a cache's answer.
+pub const RECOVERY_QUEUE_BATCHES: usize = 16;
+
 /// How long a client waits for its router to accept the connection, ms.
 pub const CLIENT_CONNECT_TIMEOUT_MS: u64 = 10_000;
 
@@ -97,6 +100,13 @@ pub struct ZenohOptions {
     /// blocking (`CongestionControl::Drop`), but for `flatflow_msgs::topics::NEVER_DROPPED`;
     /// default false (lock-step: nothing is lost).
     pub drop_when_congested: bool,
+    /// Messages missed are asked for again (zenoh-ext's advanced publisher and subscriber):
+    /// publishers keep their last [`RECOVERY_DEPTH`](crate::RECOVERY_DEPTH) messages and
+    /// say the sequence number of their last one every [`HEARTBEAT`](crate::HEARTBEAT); raw
+    /// subscribers (the logger) ask a publisher's cache for what they have not received,
+    /// and deliver each publisher's messages in order. What a router restart or a cut link
+    /// drops then still reaches the bag. Default false.
+    pub recovery: bool,
 }
 
 impl Default for ZenohOptions {
@@ -111,6 +121,7 @@ impl Default for ZenohOptions {
             tls: None,
             access_control: None,
             drop_when_congested: false,
+            recovery: false,
         }
     }
 }
@@ -132,6 +143,17 @@ impl ZenohOptions {
             json!(self.multicast_scouting),
         )?;
         self.secure(&mut config)?;
+        if self.recovery || self.mode == Mode::Router {
+            // A cache answers a query from zenoh's one thread (over TLS), and a router forwards
+            // the answer from its one thread, so no tx task drains the link meanwhile: the
+            // whole answer must fit in the queue (zenoh's default is 2 batches of 64 KiB; 16
+            // is its largest).
+            set(
+                &mut config,
+                "transport/link/tx/queue/size/data",
+                json!(RECOVERY_QUEUE_BATCHES),
+            )?;
+        }
         if self.mode == Mode::Client {
             // zenoh's client tries its router once; a container started with its router
             // (compose starts dependents without waiting for readiness) waits for it instead.
@@ -223,6 +245,7 @@ mod tests {
             tls: None,
             access_control: None,
             drop_when_congested: false,
+            recovery: false,
         };
         let c = options.to_config().unwrap();
         assert_eq!(c.get_json("mode").unwrap(), "\"client\"");

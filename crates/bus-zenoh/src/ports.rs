@@ -11,13 +11,41 @@ use zenoh::handlers::{FifoChannel, FifoChannelHandler};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
+use zenoh_ext::{
+    AdvancedPublisher, AdvancedPublisherBuilderExt, AdvancedSubscriber,
+    AdvancedSubscriberBuilderExt, CacheConfig, MissDetectionConfig, RecoveryConfig, RepliesConfig,
+};
 
 /// Samples a subscriber's FIFO holds before the delivering zenoh thread blocks.
 pub const QUEUE_DEPTH: usize = 256;
 
+/// Messages a recovering publisher keeps for subscribers that missed them: 10 s of the
+/// fastest topic (the plant's 100 Hz measurements), 100 s of a control-rate window.
+pub const RECOVERY_DEPTH: usize = 1024;
+
+/// How often a recovering publisher announces the sequence number of its last message: a
+/// subscriber that missed messages learns it within this time of being reachable again.
+pub const HEARTBEAT: Duration = Duration::from_millis(100);
+
+/// A recovering publisher's cache: its answers are dropped rather than wait for a full link
+/// (they are sent from zenoh's thread, which over TLS is also the one that drains the link:
+/// a wait there would stall the session until zenoh closes the link, 5 s later).
+fn cache_config() -> CacheConfig {
+    let replies = RepliesConfig::default().congestion_control(CongestionControl::Drop);
+    CacheConfig::default()
+        .max_samples(RECOVERY_DEPTH)
+        .replies_config(replies)
+}
+
+/// A plain zenoh publisher, or an advanced one that keeps messages for recovery.
+enum Sender {
+    Plain(zenoh::pubsub::Publisher<'static>),
+    Recovering(AdvancedPublisher<'static>),
+}
+
 /// Publisher of the zenoh bus.
 pub struct ZenohPublisher<M> {
-    publisher: zenoh::pubsub::Publisher<'static>,
+    publisher: Sender,
     _session: Session,
     topic: &'static str,
     seq: u64,
@@ -33,10 +61,17 @@ pub struct ZenohSubscriber<M> {
     _m: PhantomData<fn() -> M>,
 }
 
+/// A plain zenoh subscriber, or an advanced one that recovers what it missed; kept for
+/// its callback's life.
+enum Listening {
+    Plain { _sub: zenoh::pubsub::Subscriber<()> },
+    Recovering { _sub: AdvancedSubscriber<()> },
+}
+
 /// Raw subscriber of the zenoh bus: one zenoh subscriber per topic, one shared queue.
 pub struct ZenohRaw {
     rx: Receiver<RawSample>,
-    _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    _subscribers: Vec<Listening>,
     _session: Session,
 }
 
@@ -46,13 +81,21 @@ impl<M: Message> ZenohPublisher<M> {
         key: String,
         topic: Topic<M>,
         congestion: CongestionControl,
+        recovery: bool,
     ) -> Result<Self, BusError> {
-        let publisher = session
+        let builder = session
             .declare_publisher(key)
             .congestion_control(congestion)
-            .encoding(Encoding::APPLICATION_CDR)
-            .wait()
-            .map_err(|e| backend_err(format!("publisher on {}", topic.name), e))?;
+            .encoding(Encoding::APPLICATION_CDR);
+        let publisher = match recovery {
+            false => builder.wait().map(Sender::Plain),
+            true => builder
+                .cache(cache_config())
+                .sample_miss_detection(MissDetectionConfig::default().heartbeat(HEARTBEAT))
+                .wait()
+                .map(Sender::Recovering),
+        }
+        .map_err(|e| backend_err(format!("publisher on {}", topic.name), e))?;
         Ok(Self {
             publisher,
             _session: session.clone(),
@@ -67,14 +110,12 @@ impl<M: Message> ZenohPublisher<M> {
     /// the subscribers of other processes are declared.
     pub fn wait_for_subscribers(&self, timeout: Duration) -> Result<bool, BusError> {
         let err = |e: zenoh::Error| backend_err(format!("matching on {}", self.topic), e);
-        let listener = self.publisher.matching_listener().wait().map_err(err)?;
-        if self
-            .publisher
-            .matching_status()
-            .wait()
-            .map_err(err)?
-            .matching()
-        {
+        let (listener, status) = match &self.publisher {
+            Sender::Plain(p) => (p.matching_listener().wait(), p.matching_status().wait()),
+            Sender::Recovering(p) => (p.matching_listener().wait(), p.matching_status().wait()),
+        };
+        let listener = listener.map_err(err)?;
+        if status.map_err(err)?.matching() {
             return Ok(true);
         }
         let deadline = Instant::now().checked_add(timeout);
@@ -96,10 +137,12 @@ impl<M: Message> Publisher<M> for ZenohPublisher<M> {
     fn publish(&mut self, mut msg: M) -> Result<(), BusError> {
         msg.header_mut().seq = self.seq;
         self.seq += 1;
-        self.publisher
-            .put(encode(&msg))
-            .wait()
-            .map_err(|e| backend_err(format!("put on {}", self.topic), e))
+        let bytes = encode(&msg);
+        match &self.publisher {
+            Sender::Plain(p) => p.put(bytes).wait(),
+            Sender::Recovering(p) => p.put(bytes).wait(),
+        }
+        .map_err(|e| backend_err(format!("put on {}", self.topic), e))
     }
 
     fn published(&self) -> u64 {
@@ -158,6 +201,7 @@ impl ZenohRaw {
     pub(crate) fn new(
         session: &Session,
         topics: &[(&'static str, String)],
+        recovery: bool,
     ) -> Result<Self, BusError> {
         let (tx, rx) = bounded(QUEUE_DEPTH);
         let mut subscribers = Vec::with_capacity(topics.len());
@@ -168,12 +212,16 @@ impl ZenohRaw {
                 // Fails only once the raw subscriber is gone, and its zenoh subscribers with it.
                 let _ = tx.send(RawSample { topic, bytes });
             };
-            let sub = session
-                .declare_subscriber(key.as_str())
-                .callback(forward)
-                .wait()
-                .map_err(|e| backend_err(format!("raw subscriber on {topic}"), e))?;
-            subscribers.push(sub);
+            let builder = session.declare_subscriber(key.as_str()).callback(forward);
+            let sub = match recovery {
+                false => builder.wait().map(|_sub| Listening::Plain { _sub }),
+                true => builder
+                    .recovery(RecoveryConfig::default().heartbeat())
+                    .wait()
+                    .map(|_sub| Listening::Recovering { _sub }),
+            };
+            subscribers
+                .push(sub.map_err(|e| backend_err(format!("raw subscriber on {topic}"), e))?);
         }
         Ok(Self {
             rx,

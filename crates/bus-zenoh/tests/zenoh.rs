@@ -252,3 +252,76 @@ fn a_peer_can_wait_for_the_logger_to_be_gone() {
     drop(logger);
     assert!(waiter.join().unwrap().unwrap());
 }
+
+/// Clock ticks a raw subscriber receives until `until` has arrived (or `limit` passes).
+fn ticks_until(raw: &mut impl RawSubscriber, until: u64, limit: Duration) -> Vec<u64> {
+    let mut got = Vec::new();
+    let deadline = Instant::now() + limit;
+    while got.last() != Some(&until) && Instant::now() < deadline {
+        if let Some(s) = raw.recv_timeout(Duration::from_millis(100)).unwrap() {
+            got.push(flatflow_msgs::decode::<Clock>(&s.bytes).unwrap().tick);
+        }
+    }
+    got
+}
+
+/// The router between a publisher and two listeners is stopped and started again on its
+/// port while the publisher goes on: the recovering listener still gets every message, in
+/// order; the plain one misses what was published while the router was down.
+#[test]
+fn recovery_fills_what_a_router_restart_dropped() {
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let namespace = namespace();
+    let router_options = ZenohOptions {
+        mode: Mode::Router,
+        listen: vec![endpoint.clone()],
+        namespace: namespace.clone(),
+        ..Default::default()
+    };
+    let router = ZenohBus::open(&router_options).unwrap();
+    let client = |recovery| {
+        ZenohBus::open(&ZenohOptions {
+            mode: Mode::Client,
+            connect: vec![endpoint.clone()],
+            namespace: namespace.clone(),
+            drop_when_congested: true,
+            recovery,
+            ..Default::default()
+        })
+        .unwrap()
+    };
+    let (publishing, recovering, plain) = (client(true), client(true), client(false));
+    let mut rec = recovering.raw_subscriber(&[topics::CLOCK.name]).unwrap();
+    let mut pla = plain.raw_subscriber(&[topics::CLOCK.name]).unwrap();
+    let mut publ = publishing.publisher(topics::CLOCK).unwrap();
+    assert!(publ.wait_for_subscribers(WAIT).unwrap());
+    std::thread::sleep(Duration::from_millis(300));
+    let mut publish = |ticks: std::ops::Range<u64>| {
+        for tick in ticks {
+            publ.publish(Clock {
+                tick,
+                ..Default::default()
+            })
+            .unwrap();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    };
+    publish(0..50);
+    assert_eq!(ticks_until(&mut rec, 49, WAIT), (0..50).collect::<Vec<_>>());
+    assert_eq!(ticks_until(&mut pla, 49, WAIT), (0..50).collect::<Vec<_>>());
+    drop(router);
+    std::thread::sleep(Duration::from_millis(500));
+    publish(50..100);
+    let _router = ZenohBus::open(&router_options).unwrap();
+    publish(100..600);
+    let limit = 4 * WAIT;
+    assert_eq!(
+        ticks_until(&mut rec, 599, limit),
+        (50..600).collect::<Vec<_>>()
+    );
+    let heard = ticks_until(&mut pla, 599, limit);
+    assert!(
+        heard.first() > Some(&99) && heard.last() == Some(&599),
+        "{heard:?}"
+    );
+}

@@ -107,6 +107,7 @@ pub fn serve(kind: ServiceKind, config: &Path, s: Serving) -> Result<()> {
         zenoh: ZenohOptions {
             alive_as: Some(kind.name().to_string()),
             drop_when_congested: s.service.realtime.is_some(),
+            recovery: s.service.realtime.is_some(),
             ..s.zenoh
         },
         service: s.service,

@@ -43,11 +43,68 @@ fn rule(id: String, messages: &[&str], flows: &[&str], keys: &[String]) -> Optio
     })
 }
 
+/// Where zenoh-ext's advanced publisher of each of `keys` announces its last sequence number
+/// and answers for its cache (`<key>/@adv/**`; `**` alone never matches the `@adv` chunk).
+fn recovery_keys(keys: &[String]) -> Vec<String> {
+    keys.iter().map(|k| format!("{k}/@adv/**")).collect()
+}
+
+/// The keys and their recovery keys: a cache's replies carry the topic's own key.
+fn with_recovery(keys: &[String]) -> Vec<String> {
+    keys.iter().cloned().chain(recovery_keys(keys)).collect()
+}
+
+/// The rules of recovery (zenoh-ext's advanced publisher and subscriber), on exactly the
+/// topics the service already publishes or hears: its publishers announce their last
+/// message and answer queries for the ones missed; its subscribers ask for them.
+fn recovery_rules_of(a: &Access) -> [Option<(String, Value)>; 6] {
+    let s = &a.service;
+    let (kept, asked) = (recovery_keys(&a.puts), recovery_keys(&a.subscribes));
+    [
+        rule(
+            format!("{s}: keep"),
+            &["put", "declare_queryable"],
+            &["ingress"],
+            &kept,
+        ),
+        rule(
+            format!("{s}: resend"),
+            &["reply"],
+            &["ingress"],
+            &with_recovery(&a.puts),
+        ),
+        rule(
+            format!("{s}: hear askers"),
+            &["query", "declare_subscriber"],
+            &["egress"],
+            &kept,
+        ),
+        rule(
+            format!("{s}: ask"),
+            &["declare_subscriber", "query"],
+            &["ingress"],
+            &asked,
+        ),
+        rule(
+            format!("{s}: hear keepers"),
+            &["put", "declare_queryable"],
+            &["egress"],
+            &asked,
+        ),
+        rule(
+            format!("{s}: recover"),
+            &["reply"],
+            &["egress"],
+            &with_recovery(&a.subscribes),
+        ),
+    ]
+}
+
 /// The allow rules of one service, seen from the router: what it may send in (ingress)
 /// and what the router may send out to it (egress).
 fn rules_of(a: &Access) -> Vec<(String, Value)> {
     let s = &a.service;
-    [
+    let plain = [
         // It publishes its topics, and hears who subscribes to them.
         rule(format!("{s}: put"), &["put"], &["ingress"], &a.puts),
         rule(
@@ -81,10 +138,10 @@ fn rules_of(a: &Access) -> Vec<(String, Value)> {
             &["ingress", "egress"],
             &a.relays,
         ),
-    ]
-    .into_iter()
-    .flatten()
-    .collect()
+    ];
+    (plain.into_iter().chain(recovery_rules_of(a)))
+        .flatten()
+        .collect()
 }
 
 /// The `access_control` block of the router's zenoh configuration.
@@ -149,6 +206,15 @@ mod tests {
             p["subjects"][1],
             json!({"id": "logger", "cert_common_names": ["logger"]})
         );
+        let adv = json!(["ns/clock/@adv/**"]);
+        assert_eq!(find("plant: keep")["key_exprs"], adv);
+        assert_eq!(find("plant: keep")["flows"], json!(["ingress"]));
+        assert_eq!(find("plant: hear askers")["flows"], json!(["egress"]));
+        assert_eq!(find("logger: ask")["key_exprs"], adv);
+        let replies = json!(["ns/clock", "ns/clock/@adv/**"]);
+        assert_eq!(find("plant: resend")["key_exprs"], replies);
+        assert_eq!(find("logger: recover")["key_exprs"], replies);
+        assert_eq!(find("logger: recover")["messages"], json!(["reply"]));
         let logger_rules = p["policies"][1]["rules"].as_array().unwrap();
         assert!(logger_rules
             .iter()

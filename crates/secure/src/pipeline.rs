@@ -78,12 +78,21 @@ pub fn pipeline_policy(namespaces: &[&str]) -> Result<Value, BusError> {
             puts: Vec::new(),
             subscribes: Vec::new(),
             tokens: Vec::new(),
-            relays: (namespaces.iter())
-                .map(|ns| Ok(format!("{}/**", namespace_key(ns)?)))
-                .collect::<Result<_, BusError>>()?,
+            relays: relayed_keys(namespaces)?,
         })))
         .collect::<Result<Vec<_>, BusError>>()?;
     Ok(policy(&accesses))
+}
+
+/// What a linked router relays in each namespace: everything, recovery included
+/// (`flatflow/<ns>/**` does not match the `@adv` chunk of the recovery keys).
+fn relayed_keys(namespaces: &[&str]) -> Result<Vec<String>, BusError> {
+    let mut keys = Vec::new();
+    for ns in namespaces {
+        let ns = namespace_key(ns)?;
+        keys.extend([format!("{ns}/**"), format!("{ns}/**/@adv/**")]);
+    }
+    Ok(keys)
 }
 
 /// `flatflow/<namespace>`, checked as the topic keys are.
@@ -115,7 +124,16 @@ mod tests {
             .map(|r| r["id"].as_str().unwrap())
             .filter(|id| id.starts_with("viewer: "))
             .collect();
-        assert_eq!(of_viewer, ["viewer: subscribe", "viewer: receive"]);
+        assert_eq!(
+            of_viewer,
+            [
+                "viewer: subscribe",
+                "viewer: receive",
+                "viewer: ask",
+                "viewer: hear keepers",
+                "viewer: recover"
+            ]
+        );
         let receive = rules.iter().find(|r| r["id"] == "viewer: receive").unwrap();
         let keys = receive["key_exprs"].as_array().unwrap();
         assert_eq!(keys.len(), flatflow_msgs::topics::ALL.len());
@@ -137,6 +155,7 @@ mod tests {
                 .collect()
         };
         assert_eq!(holders(": put"), ["controller: put"]);
+        assert_eq!(holders(": resend"), ["controller: resend"], "replies too");
         assert_eq!(
             holders(": receive"),
             ["logger: receive", "plant: receive", "viewer: receive"]
@@ -151,7 +170,12 @@ mod tests {
         let relay = of("router: relay");
         assert_eq!(
             relay["key_exprs"],
-            serde_json::json!(["flatflow/vehicle-1/**", "flatflow/vehicle-2/**"])
+            serde_json::json!([
+                "flatflow/vehicle-1/**",
+                "flatflow/vehicle-1/**/@adv/**",
+                "flatflow/vehicle-2/**",
+                "flatflow/vehicle-2/**/@adv/**"
+            ])
         );
         assert_eq!(relay["flows"], serde_json::json!(["ingress", "egress"]));
         assert!(relay["messages"]

@@ -178,15 +178,19 @@ flight, the plant's container exits 0; for the logger kill, the cut bag opens wi
 `flatflow` (`Bag::open`, `flatflow analyze`) and with the reference Python MCAP library
 (`tests/oracles/mcap_count.py`, record by record up to the cut, as `mcap recover` keeps), both read
 the same messages, and the loss is at most one flush interval (the bag writer flushes every
-2 s of log time: 20 ticks) plus three ticks of messages.
+2 s of log time: 20 ticks) plus three ticks of messages. For the vehicle node drained,
+*ticks lost before the drain* counts the `/plant/realtime` records missing before the
+drain's tick, *plant tasks pending* and *on ground* say what swarm did with the plant's
+replacement (it may not move to the ground node), and the logger must finish the bag within
+150 ticks (its 10 s silence limit, the 2 s shortfall wait, 3 s of shutdown).
 
 Each cell: the value of every run, in order. For the logger kill, *messages lost estimate*
 is the pipeline's per-tick message rate (from the bag) times the ticks between the last
 flushed message and the kill; the bag's messages include the logger's derived `/tf` and
-`/viz` channels, which *messages recorded* (pipeline topics only) leaves out. When the
-router restarts, the plant's messages published during the outage are lost (zenoh keeps no
-history) and the logger exits 1 naming them, as it should: the bag is complete and says
-what it misses.
+`/viz` channels, which *messages recorded* (pipeline topics only) leaves out. What a
+restarted router or a cut link drops, the logger asks the publishers for again (in real
+time they keep their last 1024 messages: zenoh-ext's advanced publisher and subscriber),
+so the router and network drills also bound *messages lost* to 0 and the logger exits 0.
 "#;
 
 #[cfg(test)]
@@ -235,7 +239,7 @@ mod tests {
             "# Fault drills\n\nProduced by `flatflow bench drills --runs 2`. Machine: 2 cores.\n\n"
         ));
         assert!(md.contains("(`tests/oracles/mcap_count.py`, record by record"));
-        let router = "what it misses.\n\n## router restarted\n\n2 runs.\n\n\
+        let router = "the logger exits 0.\n\n## router restarted\n\n2 runs.\n\n\
             | figure | runs |\n|---|---|\n\
             | fault at tick | 40.0, 40.1 |\n\
             | logger exit status | 1, - |\n\
