@@ -174,6 +174,30 @@ impl Halt<'_> {
     fn now(&self) -> bool {
         self.stop.load(Ordering::SeqCst) || self.done.load(Ordering::SeqCst)
     }
+
+    /// Runs `step` (waiting up to `wait`) until halted, then on what is queued until a step
+    /// finds nothing (at most a queue's depth); then halts the other direction too, even
+    /// when a step failed.
+    fn pump(
+        &self,
+        wait: Duration,
+        mut step: impl FnMut(Duration) -> Result<bool, BridgeError>,
+    ) -> Result<(), BridgeError> {
+        let mut run = || {
+            while !self.now() {
+                step(wait)?;
+            }
+            for _ in 0..QUEUE_DEPTH {
+                if !step(Duration::ZERO)? {
+                    break;
+                }
+            }
+            Ok(())
+        };
+        let result = run();
+        self.done.store(true, Ordering::SeqCst);
+        result
+    }
 }
 
 impl Outbound {
@@ -225,20 +249,8 @@ fn send_outbound(
     halt: &Halt<'_>,
 ) -> Result<BTreeMap<&'static str, u64>, BridgeError> {
     let mut sent: BTreeMap<_, _> = out.iter().map(|o| (o.route.topic.name, 0)).collect();
-    let mut result = || {
-        while !halt.now() {
-            send_one(raw, out, &mut sent, POLL)?;
-        }
-        for _ in 0..QUEUE_DEPTH {
-            if !send_one(raw, out, &mut sent, Duration::ZERO)? {
-                break;
-            }
-        }
-        Ok(())
-    };
-    let result = result();
-    halt.done.store(true, Ordering::SeqCst);
-    result.map(|()| sent)
+    halt.pump(POLL, |wait| send_one(raw, out, &mut sent, wait))?;
+    Ok(sent)
 }
 
 /// One of our samples (if one comes within `wait`) to ROS 2; true if one came.
@@ -339,20 +351,8 @@ fn take_inbound(inbound: &mut [Inbound], halt: &Halt<'_>) -> Result<Taken, Bridg
     let names = || inbound.iter().map(|i| (i.route.topic.name, 0)).collect();
     let mut taken: Taken = (names(), names());
     let wait = POLL / inbound.len().max(1) as u32;
-    let mut result = || {
-        while !halt.now() {
-            take_round(inbound, &mut taken, wait)?;
-        }
-        for _ in 0..QUEUE_DEPTH {
-            if !take_round(inbound, &mut taken, Duration::ZERO)? {
-                break;
-            }
-        }
-        Ok(())
-    };
-    let result = result();
-    halt.done.store(true, Ordering::SeqCst);
-    result.map(|()| taken)
+    halt.pump(wait, |wait| take_round(inbound, &mut taken, wait))?;
+    Ok(taken)
 }
 
 /// One sample (if any comes within `wait`) of each inbound topic; true if any came.
