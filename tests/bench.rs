@@ -60,6 +60,21 @@ fn throughput_flies_every_transport_once() {
         let f = s["factors"].as_array().expect("factors");
         assert_eq!(f.len(), 1, "one quick run: {s}");
         assert!(f[0].as_f64().unwrap() > 0.0, "{s}");
+        // Every service logged its stage times, over processes as in-process.
+        let stages = &s["stages"];
+        let services = stages["services"]
+            .as_object()
+            .expect("stage times per service");
+        let names: Vec<&str> = services.keys().map(String::as_str).collect();
+        let mut all: Vec<&str> = (flatflow_msgs::graph::services().iter())
+            .map(|s| s.kind.name())
+            .collect();
+        all.sort_unstable();
+        assert_eq!(names, all, "{s}");
+        assert!(stages["ticks"].as_u64().unwrap_or(0) > 100, "{s}");
+        for (name, t) in services {
+            assert!(t["lifetime_us"].as_u64().unwrap_or(0) > 0, "{name}: {t}");
+        }
     }
     assert!(dir.path().join("throughput.svg").exists());
     // The command recorded flies the quick sizes again, without --quick.
@@ -269,4 +284,17 @@ fn cvxopt_and_clarabel_solve_the_same_qp_to_the_same_objective() {
         .starts_with("CVXOPT 1."));
     assert_eq!(doc["command"], "flatflow bench cvxopt --solves 50");
     assert!(dir.path().join("cvxopt.svg").exists());
+}
+
+#[test]
+fn review_serves_a_bag_times_its_seeks_and_a_whatif() {
+    let dir = common::tmp();
+    let doc = quick("review", &[], dir.path());
+    let bags = doc["figures"]["bags"].as_array().expect("bags");
+    assert_eq!(bags.len(), 1, "--quick: the short bag only");
+    let b = &bags[0];
+    assert_eq!(b["seek_ms"].as_array().map(Vec::len), Some(3), "{b}");
+    assert_eq!(b["answer_ms"].as_array().map(Vec::len), Some(3), "{b}");
+    assert!(b["messages"].as_u64().unwrap_or(0) > 1000, "{b}");
+    assert!(b["whatif_ready_s"].as_f64().unwrap_or(0.0) > 0.0, "{b}");
 }

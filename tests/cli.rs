@@ -63,7 +63,12 @@ fn run_json_then_analyze_the_bag() {
 
 #[test]
 fn bad_input_gives_a_clear_error_and_exit_code() {
-    let cases: [(&[&str], &str); 9] = [
+    let fox = ["--transport", "inproc", "--foxglove", "127.0.0.1:0"];
+    let tiny = "bags/fixtures/tiny.mcap";
+    let twice = [&["replay", tiny, tiny][..], &fox].concat();
+    let unprefixed = [&["replay", tiny, "--prefix", "x"][..], &fox].concat();
+    let lost = [&["replay", "/nonexistent.mcap"][..], &fox].concat();
+    let cases: [(&[&str], &str); 14] = [
         (
             &["run", "--trajectory", "/nonexistent/t.toml"],
             "cannot read /nonexistent/t.toml",
@@ -95,6 +100,17 @@ fn bad_input_gives_a_clear_error_and_exit_code() {
                 "hurricane",
             ],
             "--only \"hurricane\": no such condition",
+        ),
+        (&lost, "nonexistent.mcap"),
+        (&twice, "give each its own --prefix"),
+        (&unprefixed, "a prefix starts with /"),
+        (
+            &["replay", tiny, tiny],
+            "several bags are replayed to Foxglove only",
+        ),
+        (
+            &["review", tiny, "--foxglove", "127.0.0.1:0"],
+            "no `run_config` metadata",
         ),
     ];
     for (args, needle) in cases {

@@ -51,7 +51,14 @@ fn a_live_flight_and_its_replay_are_seen_in_foxglove() {
     let port = free_port();
     let replay = Command::new(FLATFLOW)
         .args(["replay", bag.to_str().unwrap(), "--transport", "inproc"])
-        .args(["--speed", "4", "--startup-ms", "0", "--wait-viewer"])
+        .args([
+            "--speed",
+            "4",
+            "--startup-ms",
+            "0",
+            "--wait-viewer",
+            "--once",
+        ])
         .args(["--foxglove", &format!("127.0.0.1:{port}")])
         .stderr(Stdio::piped())
         .spawn()

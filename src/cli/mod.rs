@@ -8,6 +8,7 @@ mod fleet;
 mod identify;
 mod replay;
 mod resim;
+mod review;
 mod ros2;
 mod router;
 mod run;
@@ -72,8 +73,10 @@ enum Command {
     /// ROS 2: a flight's topics for ROS 2 nodes over rmw_zenoh, and the flatflow_msgs package.
     #[command(subcommand)]
     Ros2(ros2::Ros2Command),
-    /// Republish a bag's topics over iceoryx2 or zenoh (and to a Foxglove live view).
+    /// Republish a bag's topics over iceoryx2 or zenoh, or serve bags to Foxglove's play bar.
     Replay(replay::ReplayArgs),
+    /// What-if: fly a recorded flight again with a changed configuration, both in Foxglove.
+    Review(review::ReviewArgs),
     /// Re-run one service on a bag's recorded inputs and compare its outputs.
     Resim(resim::ResimArgs),
     /// Fly FMPC on the training trajectories and extract the learning dataset from the bags.
@@ -115,6 +118,18 @@ fn lab_only(command: &str) -> Result<()> {
 
 pub(crate) use flatflow_runtime::progress::Bar;
 
+/// Writes a Foxglove layout (pretty JSON) to `file`.
+fn write_layout(file: &std::path::Path, layout: &serde_json::Value) -> Result<()> {
+    use anyhow::Context;
+    let text = serde_json::to_string_pretty(layout)? + "\n";
+    std::fs::write(file, text).with_context(|| format!("writing the layout {}", file.display()))?;
+    eprintln!(
+        "Foxglove layout: {} (Layouts > Import from file)",
+        file.display()
+    );
+    Ok(())
+}
+
 /// Dispatches a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -137,6 +152,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Swarm(a) => swarm::main(a),
         Command::Topic(c) => topic::main(c),
         Command::Replay(a) => replay::main(a),
+        Command::Review(a) => review::main(a),
         Command::View(a) => view::main(a),
         Command::Ros2(c) => ros2::main(c),
         Command::Resim(a) => resim::main(a),

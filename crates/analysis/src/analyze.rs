@@ -2,7 +2,7 @@
 
 use crate::diag::{controller_summary, solve_time, SolveTime};
 use crate::realtime::{hop_durations, realtime_summary, RealtimeSummary};
-use crate::track::{errors_at, errors_of_samples, sample_times, ErrorStats, Track};
+use crate::track::{distance, errors_at, errors_of_samples, sample_times, ErrorStats, Track};
 use crate::AnalysisError;
 use flatflow_bag::{Bag, BagError};
 use flatflow_core::config::RunConfig;
@@ -136,13 +136,7 @@ pub fn analyze(
 ) -> Result<RunAnalysis, AnalysisError> {
     opts.validate()?;
     let config = run_config(bag, path)?;
-    let traj =
-        Trajectory::generate(&config.trajectory, &config.trajectory_options).map_err(|source| {
-            AnalysisError::Trajectory {
-                path: path.to_owned(),
-                source,
-            }
-        })?;
+    let traj = desired(&config, path)?;
     let track = true_track(bag, path)?;
     let errors = tracking_errors(&track, &traj, opts.sample_hz, path)?;
     let windows = decode(bag, path, topics::REFERENCE_SHAPED)?;
@@ -156,6 +150,32 @@ pub fn analyze(
         shaped_xy: shaped(&windows).map(|w| xy(w.points[0].pos_m)).collect(),
         error_series: errors.series,
         hop_ms: realtime.iter().filter_map(hop_durations).collect(),
+    })
+}
+
+/// The tracking error of eq. 32 at every true state of the bag while the trajectory runs:
+/// (stamp ns, distance from the desired position m), the series a viewer plots.
+pub fn error_over_time(bag: &Bag, path: &Path) -> Result<Vec<(u64, f64)>, AnalysisError> {
+    let config = run_config(bag, path)?;
+    let traj = desired(&config, path)?;
+    let duration_s = traj.duration_s();
+    let states = decode(bag, path, topics::TRUE_STATE)?;
+    let during = states.iter().filter(|s| s.header.t_s() <= duration_s);
+    Ok(during
+        .map(|s| {
+            let error = distance(s.pos_m, traj.sample(s.header.t_s()).pos);
+            (s.header.stamp_ns, error)
+        })
+        .collect())
+}
+
+/// The trajectory the run configuration flies.
+fn desired(config: &RunConfig, path: &Path) -> Result<Trajectory, AnalysisError> {
+    Trajectory::generate(&config.trajectory, &config.trajectory_options).map_err(|source| {
+        AnalysisError::Trajectory {
+            path: path.to_owned(),
+            source,
+        }
     })
 }
 

@@ -32,8 +32,8 @@ mod text;
 mod track;
 
 pub use analyze::{
-    analyze, analyze_bag, run_config, AnalyzeOptions, RunAnalysis, RunMetrics, DESIRED_PLOT_HZ,
-    RUN_CONFIG_KEY,
+    analyze, analyze_bag, error_over_time, run_config, AnalyzeOptions, RunAnalysis, RunMetrics,
+    DESIRED_PLOT_HZ, RUN_CONFIG_KEY,
 };
 pub use diag::{controller_summary, solve_time, status_name, ControllerSummary, SolveTime};
 pub use error::AnalysisError;

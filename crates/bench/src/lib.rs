@@ -17,9 +17,11 @@ pub mod judge;
 pub mod machine;
 mod output;
 pub mod realtime;
+pub mod review;
 pub mod run;
 pub mod secure;
 pub mod soak;
+pub mod stages;
 pub mod swarm;
 pub mod throughput;
 
@@ -73,6 +75,8 @@ pub enum Benchmark {
     Drills(drills::Options),
     /// CVXOPT (the paper's QP solver) on the single-axis QP Clarabel solves.
     Cvxopt(cvxopt::Options),
+    /// Reviewing bags in Foxglove: serving, seeking and a what-if, on 20 s and 30 min.
+    Review(review::Options),
 }
 
 impl Benchmark {
@@ -88,6 +92,7 @@ impl Benchmark {
             Benchmark::Swarm(_) => "swarm",
             Benchmark::Drills(_) => "drills",
             Benchmark::Cvxopt(_) => "cvxopt",
+            Benchmark::Review(_) => "review",
         }
     }
 }
@@ -128,6 +133,7 @@ pub fn bench(args: &BenchArgs, exe: PathBuf, progress: &mut dyn Progress) -> Res
         Benchmark::Swarm(o) => swarm::run(&mut ctx, o)?,
         Benchmark::Drills(o) => drills::run(&mut ctx, o)?,
         Benchmark::Cvxopt(o) => cvxopt::run(&mut ctx, o)?,
+        Benchmark::Review(o) => review::run(&mut ctx, o)?,
     };
     let out = match (&args.out, args.quick) {
         (Some(dir), _) => dir.clone(),

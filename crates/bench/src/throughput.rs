@@ -1,11 +1,13 @@
 //! Lock-step throughput per transport: test-1 with constrained FMPC (horizon 20) flown by
 //! `flatflow run --transport T` for a number of loops, transports (and binaries) interleaved
 //! run by run so that the machine's drift hits each alike. The factor is simulated seconds
-//! per wall second of the flight as `run` reports it.
+//! per wall second of the flight as `run` reports it. Beside it, where a tick's wall time
+//! goes in each service, from the services' own stage times ([`crate::stages`]).
 
 use crate::judge::{met, spread};
 use crate::output::{group, point_chart, CommandLine};
-use crate::run::{flatflow, json, number};
+use crate::run::{flatflow, number, output, parse_json};
+use crate::stages::{StageTimes, RUST_LOG};
 use crate::{BenchError, Context, Outcome, Result};
 use flatflow_analysis::table::Table;
 use std::path::{Path, PathBuf};
@@ -40,6 +42,7 @@ struct Series {
     binary: String,
     transport: String,
     factors: Vec<f64>,
+    stages: StageTimes,
 }
 
 /// Flies the runs and tabulates min / median / max per transport and binary.
@@ -59,6 +62,7 @@ pub fn run(ctx: &mut Context<'_>, o: &Options) -> Result<Outcome> {
                 binary: b.display().to_string(),
                 transport: t.clone(),
                 factors: Vec::new(),
+                stages: StageTimes::default(),
             })
         })
         .collect();
@@ -67,7 +71,8 @@ pub fn run(ctx: &mut Context<'_>, o: &Options) -> Result<Outcome> {
         for s in series.iter_mut() {
             ctx.progress
                 .flying(&format!("{} over {}", s.binary, s.transport));
-            s.factors.push(fly(ctx, s, loops)?);
+            let factor = fly(ctx, s, loops)?;
+            s.factors.push(factor);
             ctx.progress.flown();
         }
     }
@@ -75,7 +80,8 @@ pub fn run(ctx: &mut Context<'_>, o: &Options) -> Result<Outcome> {
     Ok(outcome(o, runs, loops, &series, bins.len() > 1))
 }
 
-fn fly(ctx: &Context<'_>, s: &Series, loops: u32) -> Result<f64> {
+/// Flies once; the factor, and the services' stage times added to the series'.
+fn fly(ctx: &Context<'_>, s: &mut Series, loops: u32) -> Result<f64> {
     let what = format!("`flatflow run --transport {}` ({})", s.transport, s.binary);
     let loops = loops.to_string();
     let mut cmd = flatflow(
@@ -85,8 +91,22 @@ fn fly(ctx: &Context<'_>, s: &Series, loops: u32) -> Result<f64> {
     cmd.args(["--constrained", "--loops", &loops, "--json", "--bag"])
         .arg(ctx.scratch.join(format!("{}.mcap", s.transport)))
         .arg("--report")
-        .arg(ctx.scratch.join("report"));
-    number(&json(&mut cmd, &what)?, "/realtime_factor", &what)
+        .arg(ctx.scratch.join("report"))
+        .env("RUST_LOG", RUST_LOG);
+    let logs = ctx.scratch.join(format!("logs-{}", s.transport));
+    if s.transport != "inproc" {
+        cmd.arg("--logs").arg(&logs);
+    }
+    let out = output(&mut cmd, &what)?;
+    let doc = parse_json(&out.stdout, &what)?;
+    let ticks = number(&doc, "/metrics/controller_ticks", &what)? as u64;
+    let mut log = String::from_utf8_lossy(&out.stderr).into_owned();
+    for entry in std::fs::read_dir(&logs).into_iter().flatten().flatten() {
+        log += &std::fs::read_to_string(entry.path()).unwrap_or_default();
+    }
+    s.stages.add(&log, ticks);
+    let _ = std::fs::remove_dir_all(&logs);
+    number(&doc, "/realtime_factor", &what)
 }
 
 fn target(transport: &str) -> Option<f64> {
@@ -117,9 +137,26 @@ fn outcome(o: &Options, runs: usize, loops: u32, series: &[Series], several: boo
     Outcome {
         command: command_line(o, runs, loops),
         figures: serde_json::json!({ "runs": runs, "loops": loops, "series": series }),
-        table: table.finish(),
+        table: format!(
+            "{}{}",
+            table.finish(),
+            stage_tables(&series[..o.transports.len()])
+        ),
         verdict: verdict(&series[..o.transports.len()]),
         chart: point_chart(&title, "simulated s per wall s", groups, &[]),
+    }
+}
+
+/// Per transport of this binary, where a tick's wall time goes in each service (µs per
+/// tick; the services run side by side, so their stages overlap).
+fn stage_tables(series: &[Series]) -> String {
+    let rows: Vec<Vec<String>> = series
+        .iter()
+        .flat_map(|s| s.stages.rows(&s.transport))
+        .collect();
+    match rows.is_empty() {
+        true => String::new(),
+        false => format!("\n{}", crate::stages::table(rows)),
     }
 }
 
@@ -168,6 +205,7 @@ mod tests {
             binary: "flatflow".into(),
             transport: transport.into(),
             factors: factors.to_vec(),
+            stages: StageTimes::default(),
         }
     }
 

@@ -1,9 +1,10 @@
 //! In-memory backend: every subscriber has an unbounded queue (lock-step bounds its length;
-//! nothing is ever dropped). Typed subscribers receive copies of the value, raw subscribers
-//! its CDR encoding, made once per publish when any raw subscriber listens.
+//! nothing is ever dropped) whose receiver sleeps at once when it is empty
+//! ([`crate::queue`]). Typed subscribers receive copies of the value, raw subscribers its CDR
+//! encoding, made once per publish when any raw subscriber listens.
 
+use crate::queue::{unbounded, Receiver, RecvTimeoutError, Sender};
 use crate::{Bus, BusError, Publisher, RawSample, RawSubscriber, Subscriber};
-use crossbeam_channel::{unbounded, Receiver, RecvTimeoutError, Sender};
 use flatflow_msgs::{encode, Message, Topic};
 use std::any::Any;
 use std::collections::HashMap;

@@ -11,6 +11,7 @@
 pub mod conformance;
 pub mod inproc;
 pub mod latency;
+pub mod queue;
 
 use flatflow_msgs::{Message, MsgError, Topic};
 use std::time::Duration;

@@ -1,9 +1,15 @@
-//! The Foxglove WebSocket server: one channel per recorded topic of the registry and per
-//! derived visualization channel, each with the bag's type name, `ros2msg` schema and CDR
-//! payloads, logged at the message's simulated stamp (the bag's log time).
+//! The Foxglove WebSocket server: for a live view one channel per recorded topic of the
+//! registry and per derived visualization channel ([`channels`]; a served recording adds its
+//! own), each with the bag's type name, `ros2msg` schema and CDR payloads, logged at the
+//! message's simulated stamp (the bag's log time). Serving a recorded timeline, it also has
+//! the play bar's playback control ([`Playback`]).
 
+use crate::playback::{Request, State, Status};
 use flatflow_msgs::{derived, topics};
-use foxglove::websocket::{Capability, ChannelView, Client, ServerListener};
+use foxglove::websocket::{
+    Capability, ChannelView, Client, PlaybackCommand, PlaybackControlRequest, PlaybackState,
+    PlaybackStatus, ServerListener,
+};
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -25,10 +31,10 @@ pub enum ViewError {
 }
 
 /// A channel of the live view: topic, ROS 2 type name, `ros2msg` schema.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LiveChannel {
     /// Topic.
-    pub topic: &'static str,
+    pub topic: String,
     /// ROS 2 type name.
     pub type_name: &'static str,
     /// `ros2msg` schema.
@@ -38,28 +44,75 @@ pub struct LiveChannel {
 /// The channels a bag has: every recorded topic of the registry, then the derived ones.
 pub fn channels() -> Vec<LiveChannel> {
     let pipeline = topics::ALL.iter().map(|t| LiveChannel {
-        topic: t.name,
+        topic: t.name.to_owned(),
         type_name: t.type_name,
         schema: t.schema,
     });
     let viz = derived::CHANNELS.iter().map(|c| LiveChannel {
-        topic: c.topic,
+        topic: c.topic.to_owned(),
         type_name: c.type_name,
         schema: c.schema,
     });
     pipeline.chain(viz).collect()
 }
 
-/// Counts subscriptions, so a player can wait for a viewer.
-#[derive(Default)]
-struct Subscriptions(AtomicUsize);
+/// What answers the play bar of a served recording.
+pub trait Controls: Send + Sync {
+    /// Applies a play bar request; the state to show.
+    fn request(&self, r: Request) -> State;
+    /// A client connected (it has not seen the playback state yet).
+    fn connected(&self) {}
+}
 
-impl ServerListener for Subscriptions {
+/// Playback control: the recording's time range and what answers requests.
+pub struct Playback {
+    /// First and last log time, simulated ns.
+    pub range: (u64, u64),
+    /// Answers the requests.
+    pub controls: Arc<dyn Controls>,
+}
+
+/// Counts subscriptions, so a player can wait for a viewer, and passes playback requests on.
+#[derive(Default)]
+struct Listener {
+    subscriptions: AtomicUsize,
+    controls: Option<Arc<dyn Controls>>,
+}
+
+impl ServerListener for Listener {
     fn on_subscribe(&self, _client: Client, _channel: ChannelView) {
-        self.0.fetch_add(1, Ordering::SeqCst);
+        self.subscriptions.fetch_add(1, Ordering::SeqCst);
     }
     fn on_unsubscribe(&self, _client: Client, _channel: ChannelView) {
-        self.0.fetch_sub(1, Ordering::SeqCst);
+        self.subscriptions.fetch_sub(1, Ordering::SeqCst);
+    }
+    fn on_client_connect(&self) {
+        if let Some(c) = &self.controls {
+            c.connected();
+        }
+    }
+    fn on_playback_control_request(&self, r: PlaybackControlRequest) -> Option<PlaybackState> {
+        let request = Request {
+            play: r.playback_command == PlaybackCommand::Play,
+            speed: r.playback_speed,
+            seek_ns: r.seek_time,
+        };
+        Some(wire_state(self.controls.as_ref()?.request(request)))
+    }
+}
+
+/// The protocol's form of a state (the SDK sets the request id of an answer).
+fn wire_state(s: State) -> PlaybackState {
+    PlaybackState {
+        status: match s.status {
+            Status::Playing => PlaybackStatus::Playing,
+            Status::Paused => PlaybackStatus::Paused,
+            Status::Ended => PlaybackStatus::Ended,
+        },
+        current_time: s.current_ns,
+        playback_speed: s.speed,
+        did_seek: s.did_seek,
+        request_id: None,
     }
 }
 
@@ -67,9 +120,9 @@ impl ServerListener for Subscriptions {
 pub struct FoxgloveView {
     /// Owns the channels: they close when their context goes.
     _context: Arc<Context>,
-    channels: BTreeMap<&'static str, Arc<RawChannel>>,
+    channels: BTreeMap<String, Arc<RawChannel>>,
     server: foxglove::WebSocketServerHandle,
-    subscriptions: Arc<Subscriptions>,
+    listener: Arc<Listener>,
     logged: u64,
 }
 
@@ -85,32 +138,45 @@ impl std::fmt::Debug for FoxgloveView {
 impl FoxgloveView {
     /// Starts the server on `addr` (port 0: any free port) with every live channel.
     pub fn start(addr: SocketAddr) -> Result<Self, ViewError> {
+        Self::serve(addr, &channels(), None)
+    }
+
+    /// Starts the server on `addr` with `channels`, and playback control if given.
+    pub fn serve(
+        addr: SocketAddr,
+        channels: &[LiveChannel],
+        playback: Option<Playback>,
+    ) -> Result<Self, ViewError> {
         let err = |source| ViewError::Foxglove { addr, source };
         let ctx = Context::new();
         let mut map = BTreeMap::new();
-        for c in channels() {
+        for c in channels {
             let schema = Schema::new(c.type_name, "ros2msg", c.schema.as_bytes().to_vec());
-            let channel = (ctx.channel_builder(c.topic))
+            let channel = (ctx.channel_builder(&c.topic))
                 .message_encoding("cdr")
                 .schema(schema)
                 .build_raw()
                 .map_err(err)?;
-            map.insert(c.topic, channel);
+            map.insert(c.topic.clone(), channel);
         }
-        let subscriptions = Arc::new(Subscriptions::default());
-        let server = WebSocketServer::new()
+        let listener = Arc::new(Listener {
+            controls: playback.as_ref().map(|p| p.controls.clone()),
+            ..Default::default()
+        });
+        let mut server = WebSocketServer::new()
             .name("flatflow")
             .bind(addr.ip().to_string(), addr.port())
             .context(&ctx)
             .capabilities([Capability::Time])
-            .listener(subscriptions.clone())
-            .start_blocking()
-            .map_err(err)?;
+            .listener(listener.clone());
+        if let Some(p) = &playback {
+            server = server.playback_time_range(p.range.0, p.range.1);
+        }
         Ok(Self {
             _context: ctx,
             channels: map,
-            server,
-            subscriptions,
+            server: server.start_blocking().map_err(err)?,
+            listener,
             logged: 0,
         })
     }
@@ -127,7 +193,7 @@ impl FoxgloveView {
 
     /// Subscriptions of all clients together.
     pub fn subscriptions(&self) -> usize {
-        self.subscriptions.0.load(Ordering::SeqCst)
+        self.listener.subscriptions.load(Ordering::SeqCst)
     }
 
     /// Sends `bytes` (CDR) on `topic`'s channel at `stamp_ns`; false for a topic without one.
@@ -143,6 +209,11 @@ impl FoxgloveView {
     /// Tells the clients the current (simulated) time.
     pub fn broadcast_time(&self, stamp_ns: u64) {
         self.server.broadcast_time(stamp_ns);
+    }
+
+    /// Tells the clients the playback state (served with playback control only).
+    pub fn broadcast_state(&self, state: State) {
+        self.server.broadcast_playback_state(wire_state(state));
     }
 
     /// Messages sent so far (to however many subscribers).

@@ -1,11 +1,13 @@
-//! Watching a live flight. A [`Watch`] takes what a listener hears on the bus (or what a
-//! player reads from a bag), checks it like the logger does, and passes it on to a Foxglove
-//! live view ([`foxglove::FoxgloveView`]: the bag's channels, derived ones included, from
-//! the same [`flatflow_msgs::derived`] code as the bag) and to a [`status::Status`]. It only
-//! listens: no hello, no report, so a flight watched is the flight unwatched.
+//! Watching a live flight. A [`Watch`] takes what a listener hears on the bus, checks it
+//! like the logger does, and passes it on to a Foxglove live view
+//! ([`foxglove::FoxgloveView`]: the bag's channels, derived ones included, from the same
+//! [`flatflow_msgs::derived`] code as the bag) and to a [`status::Status`]. It only listens:
+//! no hello, no report, so a flight watched is the flight unwatched. Recorded flights are
+//! served with the play bar's control instead ([`playback`]).
 #![deny(missing_docs)]
 
 pub mod foxglove;
+pub mod playback;
 pub mod status;
 
 use flatflow_bus::{Bus, BusError, RawSubscriber};
@@ -15,7 +17,7 @@ use flatflow_msgs::{topics, RunFacts};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-pub use foxglove::{FoxgloveView, ViewError};
+pub use foxglove::{Controls, FoxgloveView, LiveChannel, Playback, ViewError};
 pub use status::Status;
 
 /// Checks messages and passes the believed ones on.
@@ -74,18 +76,6 @@ impl Watch {
         if let Decoded::Clock(_) = decoded {
             self.broadcast_time(stamp);
         }
-    }
-
-    /// Passes a recorded message on as it is (a player: the bag's derived channels
-    /// included, nothing re-derived or re-checked); false for a topic the view has no
-    /// channel for.
-    pub fn replay(&mut self, topic: &str, log_time_ns: u64, bytes: &[u8]) -> bool {
-        if topic == topics::CLOCK.name {
-            self.broadcast_time(log_time_ns);
-        }
-        self.view
-            .as_mut()
-            .is_some_and(|v| v.log(topic, log_time_ns, bytes))
     }
 
     /// The status so far.

@@ -67,6 +67,9 @@ macro_rules! def {
     (Path) => {
         "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n"
     };
+    (Float64) => {
+        "float64 data\n"
+    };
 }
 
 /// A full `ros2msg` schema: the main definition, then each dependency after a separator line.
@@ -330,6 +333,14 @@ ros_message!(
         "geometry_msgs" Quaternion
     )
 );
+
+/// `std_msgs/Float64`: one number (a plot over log time: the review's error channels).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Float64 {
+    /// The number.
+    pub data: f64,
+}
+ros_message!(Float64, "std_msgs", schema!(Float64));
 
 /// The transform `world` -> `base_link` of a true state, stamped with its header's stamp.
 pub fn tf_from_true_state(state: &TrueState) -> TFMessage {

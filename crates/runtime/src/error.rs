@@ -412,6 +412,36 @@ pub enum RuntimeError {
     /// Nothing of the bag was chosen to replay.
     #[error("nothing to replay")]
     NothingToReplay,
+    /// A playback speed the player does not take.
+    #[error("--speed: {0}")]
+    PlaybackSpeed(String),
+    /// Several bags served under one prefix.
+    #[error(
+        "two recordings would be served under the prefix {prefix:?}: give each its own --prefix"
+    )]
+    SamePrefix {
+        /// The prefix.
+        prefix: String,
+    },
+    /// A prefix that is not a topic path (`/name`, no trailing slash).
+    #[error(
+        "prefix {prefix:?}: a prefix starts with / and names a path (e.g. /fmpc), no empty part"
+    )]
+    BadPrefix {
+        /// The prefix given.
+        prefix: String,
+    },
+    /// Several bags, or a prefixed one, replayed onto a bus (topics there are the registry's).
+    #[error("several bags, or a bag under --prefix, are served to Foxglove only: give --transport inproc")]
+    SeveralOntoBus,
+    /// A what-if change that is not `KEY=VALUE` of the recorded configuration.
+    #[error("what-if change {change:?}: {why}")]
+    WhatIf {
+        /// The change given.
+        change: String,
+        /// What is wrong with it.
+        why: String,
+    },
     /// A replay onto a bus no other process hears, with nothing watching.
     #[error("replay needs a transport other processes can hear (iceoryx2, zenoh) or --foxglove")]
     ReplayInproc,

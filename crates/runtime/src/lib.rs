@@ -21,6 +21,7 @@ pub mod identify;
 #[cfg(feature = "lab")]
 pub mod lab;
 pub mod launch;
+pub mod layout;
 pub mod listen;
 pub mod logging;
 pub mod pipeline;
@@ -28,6 +29,7 @@ pub mod play;
 pub mod process;
 pub mod progress;
 pub mod resim;
+pub mod review;
 pub mod router;
 #[cfg(feature = "lab")]
 pub mod seeds;

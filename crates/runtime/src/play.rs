@@ -1,18 +1,18 @@
 //! Publishing a bag's recorded topics onto a bus (`flatflow replay`), at the recorded pace or
-//! as fast as the transport takes them, until done or interrupted.
+//! as fast as the transport takes them, until done or interrupted; with a Foxglove view, the
+//! view's play bar drives the playback ([`crate::review`]) and the bus hears what it plays.
 
 use crate::dynamic::TopicPublishers;
 use crate::endpoint::Endpoint;
 use crate::flight::interrupt_flag;
-use crate::watching::Live;
+use crate::review::{self, Recording, Served, Serving};
 use crate::{Interruption, Result, RuntimeError};
 use flatflow_bag::{Bag, RawMessage};
-use flatflow_bus::inproc::InProcBus;
 use flatflow_bus::Bus;
 use flatflow_bus_iceoryx2::IceoryxBus;
 use flatflow_bus_zenoh::ZenohBus;
-use flatflow_liveview::Watch;
-use flatflow_msgs::{decode, derived, topics, Report};
+use flatflow_liveview::playback::Timeline;
+use flatflow_msgs::{decode, topics, Report};
 use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -46,41 +46,79 @@ impl Playback {
     }
 }
 
-/// Replays the bag at `path` onto `endpoint` (and to `live`'s Foxglove view); returns the
-/// messages played.
-pub fn replay(path: &Path, endpoint: &Endpoint, p: &Playback, live: &Live) -> Result<usize> {
+/// Replays the bag at `path` onto `endpoint`; returns the messages played.
+pub fn replay(path: &Path, endpoint: &Endpoint, p: &Playback) -> Result<usize> {
     p.check()?;
     let bag = Bag::open(path).map_err(|source| RuntimeError::OpenBag {
         path: path.to_owned(),
         source,
     })?;
     endpoint.prepare();
-    let mut watch = live.prepare(&*interrupt_flag()?)?;
-    let w = watch.as_mut();
-    let n = match endpoint {
-        Endpoint::Iceoryx2 { namespace } => play(&IceoryxBus::new(namespace)?, &bag, p, w)?,
-        Endpoint::Zenoh(o) => play(&ZenohBus::open(o)?, &bag, p, w)?,
-        Endpoint::Inproc if live.foxglove.is_some() => play(&InProcBus::new(), &bag, p, w)?,
-        Endpoint::Inproc => return Err(RuntimeError::ReplayInproc),
-    };
-    if let Some((_, Some(view))) = watch.map(Watch::finish) {
-        eprintln!("Foxglove live view: {} messages sent", view.logged());
-        view.stop();
+    match endpoint {
+        Endpoint::Iceoryx2 { namespace } => play(&IceoryxBus::new(namespace)?, &bag, p),
+        Endpoint::Zenoh(o) => play(&ZenohBus::open(o)?, &bag, p),
+        Endpoint::Inproc => Err(RuntimeError::ReplayInproc),
     }
-    Ok(n)
+}
+
+/// Serves `recordings` to Foxglove with the play bar's control; one recording without a
+/// prefix is also published onto `endpoint` (unless in-process) as it plays.
+pub fn replay_viewed(
+    recordings: &[Recording],
+    endpoint: &Endpoint,
+    p: &Playback,
+    serving: &Serving,
+) -> Result<Served> {
+    p.check()?;
+    let onto_bus = !matches!(endpoint, Endpoint::Inproc);
+    if onto_bus && (recordings.len() != 1 || !recordings[0].prefix.is_empty()) {
+        return Err(RuntimeError::SeveralOntoBus);
+    }
+    // Derived channels are the view's: they stay whatever topics are chosen.
+    let keep = |m: &RawMessage| topics::info(&m.topic).is_none() || chosen_one(p, m);
+    let (timeline, channels) = review::timeline_of(recordings, &keep)?;
+    endpoint.prepare();
+    match endpoint {
+        Endpoint::Iceoryx2 { namespace } => serve_onto(
+            &IceoryxBus::new(namespace)?,
+            timeline,
+            &channels,
+            p,
+            serving,
+        ),
+        Endpoint::Zenoh(o) => serve_onto(&ZenohBus::open(o)?, timeline, &channels, p, serving),
+        Endpoint::Inproc => review::serve(timeline, &channels, serving, |_| Ok(())),
+    }
+}
+
+fn serve_onto<B: Bus>(
+    bus: &B,
+    timeline: Timeline,
+    channels: &[flatflow_liveview::LiveChannel],
+    p: &Playback,
+    serving: &Serving,
+) -> Result<Served> {
+    let mut pubs = TopicPublishers::new(bus)?;
+    std::thread::sleep(p.startup);
+    review::serve(timeline, channels, serving, |e| {
+        match topics::info(&e.topic) {
+            Some(_) => pubs.publish(&e.topic, &e.bytes),
+            None => Ok(()),
+        }
+    })
+}
+
+fn reported_by(p: &Playback, bytes: &[u8]) -> bool {
+    p.reports_from.is_empty()
+        || decode::<Report>(bytes).is_ok_and(|r| p.reports_from.iter().any(|s| s == r.service()))
 }
 
 /// Publishes the chosen messages of `bag` onto `bus` in recorded order.
-pub fn play<B: Bus>(
-    bus: &B,
-    bag: &Bag,
-    p: &Playback,
-    mut view: Option<&mut Watch>,
-) -> Result<usize> {
+pub fn play<B: Bus>(bus: &B, bag: &Bag, p: &Playback) -> Result<usize> {
     let mut pubs = TopicPublishers::new(bus)?;
     std::thread::sleep(p.startup);
     let stop = interrupt_flag()?;
-    let msgs = chosen(bag, p, view.is_some());
+    let msgs = chosen(bag, p);
     let t0 = msgs
         .first()
         .map(|m| m.log_time_ns)
@@ -100,31 +138,21 @@ pub fn play<B: Bus>(
                 std::thread::sleep(wait);
             }
         }
-        if let Some(w) = view.as_deref_mut() {
-            w.replay(&m.topic, m.log_time_ns, &m.data);
-        }
-        if topics::info(&m.topic).is_some() {
-            pubs.publish(&m.topic, &m.data)?;
-        }
+        pubs.publish(&m.topic, &m.data)?;
     }
     Ok(msgs.len())
 }
 
-/// The messages to play, in recorded order; the derived channels too for a `viewed` replay.
-fn chosen<'b>(bag: &'b Bag, p: &Playback, viewed: bool) -> Vec<&'b RawMessage> {
-    let derived = |t: &str| viewed && derived::CHANNELS.iter().any(|c| c.topic == t);
-    let chosen = |t: &str| p.topics.is_empty() || p.topics.iter().any(|w| w == t);
-    let wanted = |t: &str| (topics::info(t).is_some() || derived(t)) && chosen(t);
-    let reported_by_wanted = |m: &RawMessage| {
-        m.topic != topics::REPORT.name
-            || p.reports_from.is_empty()
-            || decode::<Report>(&m.data)
-                .is_ok_and(|r| p.reports_from.iter().any(|s| s == r.service()))
-    };
-    let mut msgs: Vec<_> = bag
-        .messages
-        .iter()
-        .filter(|m| wanted(&m.topic) && reported_by_wanted(m))
+/// A pipeline message of a chosen topic (and, for reports, of a chosen service).
+fn chosen_one(p: &Playback, m: &RawMessage) -> bool {
+    let chosen = p.topics.is_empty() || p.topics.contains(&m.topic);
+    chosen && (m.topic != topics::REPORT.name || reported_by(p, &m.data))
+}
+
+/// The messages to play, in recorded order.
+fn chosen<'b>(bag: &'b Bag, p: &Playback) -> Vec<&'b RawMessage> {
+    let mut msgs: Vec<_> = (bag.messages.iter())
+        .filter(|m| topics::info(&m.topic).is_some() && chosen_one(p, m))
         .collect();
     msgs.sort_by_key(|m| m.log_time_ns);
     msgs

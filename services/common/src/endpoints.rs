@@ -4,6 +4,7 @@
 //! report counts every publisher and every refusal made here, so no list beside the
 //! endpoints can leave one out.
 
+use crate::stages::{Stage, Stages};
 use crate::ServiceError;
 use flatflow_bus::{Bus, BusError, Publisher, Subscriber};
 use flatflow_msgs::{self as msg, Checker, Message, RunFacts, ServiceKind, Topic, TopicInfo};
@@ -19,6 +20,7 @@ pub struct Endpoints<B: Bus> {
     report: B::Pub<msg::Report>,
     counts: Vec<(&'static str, Arc<AtomicU64>)>,
     refusals: Vec<(&'static str, Arc<Refusals>)>,
+    stages: Arc<Stages>,
 }
 
 /// What one checked subscriber refused.
@@ -39,6 +41,7 @@ impl<B: Bus> Endpoints<B> {
             report: bus.publisher(msg::topics::REPORT)?,
             counts: Vec::new(),
             refusals: Vec::new(),
+            stages: Arc::default(),
         })
     }
 
@@ -53,6 +56,7 @@ impl<B: Bus> Endpoints<B> {
         Ok(Counted {
             inner: self.bus.publisher(topic)?,
             count,
+            stages: self.stages.clone(),
         })
     }
 
@@ -69,11 +73,13 @@ impl<B: Bus> Endpoints<B> {
             topic: topic.name,
             checker: Checker::new(topic.name, self.run),
             refusals,
+            stages: self.stages.clone(),
         })
     }
 
     /// Publishes the report: messages published so far by every publisher made here, and
-    /// refused by every subscriber made here, in the order they were made.
+    /// refused by every subscriber made here, in the order they were made; logs the stage
+    /// times ([`crate::stages`]).
     pub fn report(&mut self, stamp_ns: u64) -> Result<(), ServiceError> {
         let counts: Vec<(&str, u64)> = self
             .counts
@@ -89,6 +95,7 @@ impl<B: Bus> Endpoints<B> {
             })
             .collect();
         let name = self.kind.name();
+        self.stages.log(name);
         for (topic, malformed, implausible) in refused.iter().filter(|r| r.1 + r.2 > 0) {
             tracing::warn!(topic, malformed, implausible, "{name}: messages refused");
         }
@@ -119,11 +126,13 @@ impl<B: Bus> Endpoints<B> {
 pub struct Counted<P> {
     inner: P,
     count: Arc<AtomicU64>,
+    stages: Arc<Stages>,
 }
 
 impl<M: Message, P: Publisher<M>> Publisher<M> for Counted<P> {
     fn publish(&mut self, msg: M) -> Result<(), BusError> {
-        let sent = self.inner.publish(msg);
+        let inner = &mut self.inner;
+        let sent = self.stages.time(Stage::Publishing, || inner.publish(msg));
         self.count.store(self.inner.published(), Ordering::Relaxed);
         sent
     }
@@ -144,6 +153,7 @@ pub struct Checked<S> {
     topic: &'static str,
     checker: Checker,
     refusals: Arc<Refusals>,
+    stages: Arc<Stages>,
 }
 
 impl<M: Message, S: Subscriber<M>> Subscriber<M> for Checked<S> {
@@ -152,11 +162,15 @@ impl<M: Message, S: Subscriber<M>> Subscriber<M> for Checked<S> {
         let mut skipped = 0;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            let got = self.inner.recv_timeout(left);
+            let inner = &mut self.inner;
+            let got = self
+                .stages
+                .time(Stage::Waiting, || inner.recv_timeout(left));
             let malformed = self.inner.rejected();
             self.refusals.malformed.store(malformed, Ordering::Relaxed);
             let Some(m) = got? else { return Ok(None) };
-            match self.checker.check(&m) {
+            let checker = &mut self.checker;
+            match self.stages.time(Stage::Checking, || checker.check(&m)) {
                 Ok(()) => return Ok(Some(m)),
                 Err(why) => {
                     let n = self.refusals.implausible.fetch_add(1, Ordering::Relaxed) + 1;

@@ -9,6 +9,7 @@ mod endpoints;
 mod go;
 pub mod handshake;
 mod priority;
+pub mod stages;
 
 pub use endpoints::{Checked, Counted, Endpoints};
 pub use go::{Go, Patience, Polled, GO_POLL, HANDSHAKE_LIMIT};

@@ -8,6 +8,7 @@
 use crate::{Recorder, RecorderError, RecorderStats};
 use flatflow_bus::{Bus, BusError, RawSubscriber};
 use flatflow_msgs::{decode, topics, Report, ServiceKind};
+use flatflow_service::stages::{Stage, Stages};
 use flatflow_service::Go;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -70,6 +71,7 @@ pub struct LoggerService<B: Bus> {
     reports: BTreeMap<String, Report>,
     silence_limit: Option<Duration>,
     go: Go,
+    stages: Stages,
 }
 
 impl<B: Bus> LoggerService<B> {
@@ -84,6 +86,7 @@ impl<B: Bus> LoggerService<B> {
             reports: BTreeMap::new(),
             silence_limit: None,
             go: Go::default(),
+            stages: Stages::default(),
         })
     }
 
@@ -129,21 +132,25 @@ impl<B: Bus> LoggerService<B> {
             } else {
                 Duration::from_millis(50)
             };
-            let sample = match self.raw.recv_timeout(Duration::ZERO)? {
-                Some(s) => Some(s),
-                None if stopping => None,
-                None => {
-                    // Queue empty: nap before blocking, so that the logger drains bursts
-                    // instead of waking once per message. It is a sink, never on the
-                    // lock-step path; the queues (128 per publisher) absorb a nap.
-                    std::thread::sleep(NAP);
-                    self.raw.recv_timeout(wait)?
+            let sample = self.stages.time(Stage::Waiting, || {
+                match self.raw.recv_timeout(Duration::ZERO)? {
+                    Some(s) => Ok::<_, LoggerError>(Some(s)),
+                    None if stopping => Ok(None),
+                    None => {
+                        // Queue empty: nap before blocking, so that the logger drains bursts
+                        // instead of waking once per message. It is a sink, never on the
+                        // lock-step path; the queues (128 per publisher) absorb a nap.
+                        std::thread::sleep(NAP);
+                        Ok(self.raw.recv_timeout(wait)?)
+                    }
                 }
-            };
+            })?;
             match sample {
                 Some(sample) => {
                     // Only a report the recorder believed counts towards the end of the run.
-                    let recorded = self.recorder.record(sample.topic, &sample.bytes)?;
+                    let recorder = &mut self.recorder;
+                    let record = || recorder.record(sample.topic, &sample.bytes);
+                    let recorded = self.stages.time(Stage::Recording, record)?;
                     recorded_any |= recorded;
                     if recorded && sample.topic == topics::REPORT.name {
                         if let Ok(r) = decode::<Report>(&sample.bytes) {
@@ -224,7 +231,9 @@ impl<B: Bus> LoggerService<B> {
             tracing::warn!(topic = %s.topic, reported = s.reported, recorded = s.recorded, "messages missing from the bag");
         }
         let started = Instant::now();
-        outcome.stats = self.recorder.finish()?;
+        let (recorder, stages) = (self.recorder, self.stages);
+        outcome.stats = stages.time(Stage::Recording, || recorder.finish())?;
+        stages.log(ServiceKind::Logger.name());
         // Said at info: when a logger outlives its plant, this tells whether the bag got done.
         tracing::info!(
             recorded = outcome.stats.recorded_total(),
