@@ -263,3 +263,36 @@ fn a_whatif_serves_the_recording_beside_the_flight_flown_again() {
     );
     assert_ne!(flown, want_fmpc);
 }
+
+#[test]
+fn two_bags_share_one_timeline_each_under_its_prefix() {
+    let dir = tmp();
+    let (fmpc, pd) = (bag_in(&dir, "fmpc.mcap"), bag_in(&dir, "pd.mcap"));
+    let short = short_trajectory();
+    fly(&fmpc, &["--controller", "fmpc", "--trajectory", &short]);
+    fly(&pd, &["--controller", "pd", "--trajectory", &short]);
+    let addr = format!("127.0.0.1:{}", free_port());
+    let (a, b) = (fmpc.to_str().unwrap(), pd.to_str().unwrap());
+    let args = [
+        "replay",
+        a,
+        b,
+        "--transport",
+        "inproc",
+        "--foxglove",
+        &addr,
+        "--paused",
+    ];
+    let server = spawn(&args, dir.path().join("two.log"));
+    let command = topics::COMMAND.name;
+    let (on_a, on_b) = (format!("/fmpc{command}"), format!("/pd{command}"));
+    let url = format!("ws://{addr}");
+    let lines = client_run(&["collect", &url, &on_a, &on_b, "--speed", "10"]);
+    interrupt(server, "the two-bag replay");
+    assert_same(
+        &collected(&lines, &on_a),
+        &recorded(&fmpc, command),
+        "/fmpc",
+    );
+    assert_same(&collected(&lines, &on_b), &recorded(&pd, command), "/pd");
+}

@@ -88,8 +88,11 @@ impl<T> Drop for Sender<T> {
 impl<T> Receiver<T> {
     /// The next value, waiting at most `timeout` for one.
     pub fn recv_timeout(&self, timeout: Duration) -> Result<T, RecvTimeoutError> {
-        let deadline = Instant::now().checked_add(timeout);
         let mut state = self.0.lock();
+        if let Some(v) = state.items.pop_front() {
+            return Ok(v); // the common case in lock-step: no clock read
+        }
+        let deadline = Instant::now().checked_add(timeout);
         loop {
             if let Some(v) = state.items.pop_front() {
                 return Ok(v);
