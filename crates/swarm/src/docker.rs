@@ -75,13 +75,16 @@ impl Docker {
     }
 }
 
-/// A swarm this process made: left by every engine when dropped.
+/// A swarm this process made: left by every engine when dropped (and the manager's
+/// `docker_gwbridge` network removed, unless it was there before: swarm makes it and keeps it).
 #[derive(Debug)]
 pub struct Swarm {
     /// The manager.
     pub manager: Docker,
     /// Engines joined as workers.
     pub workers: Vec<Docker>,
+    /// The manager had a `docker_gwbridge` before the swarm.
+    gwbridge_before: bool,
 }
 
 impl Swarm {
@@ -92,10 +95,12 @@ impl Swarm {
         if state != "inactive" {
             return Err(SwarmError::InSwarm(state));
         }
+        let gwbridge_before = manager.run(&["network", "inspect", GWBRIDGE]).is_ok();
         manager.run(&["swarm", "init", "--advertise-addr", addr])?;
         Ok(Swarm {
             manager,
             workers: Vec::new(),
+            gwbridge_before,
         })
     }
 
@@ -151,8 +156,14 @@ impl Drop for Swarm {
             let _ = w.run(&["swarm", "leave", "--force"]);
         }
         let _ = self.manager.run(&["swarm", "leave", "--force"]);
+        if !self.gwbridge_before {
+            let _ = self.manager.run(&["network", "rm", GWBRIDGE]);
+        }
     }
 }
+
+/// The bridge a swarm's engine makes for its containers' way out of overlay networks.
+const GWBRIDGE: &str = "docker_gwbridge";
 
 /// One task of a stack, as `docker stack ps` tells it.
 #[derive(Debug, Clone, PartialEq, Eq)]
