@@ -42,3 +42,11 @@ pub mod view;
 pub mod watching;
 
 pub use error::{Interruption, Result, RuntimeError};
+
+/// Reads the bag at `path` whole; a failure names the file.
+pub(crate) fn open_bag(path: &std::path::Path) -> Result<flatflow_bag::Bag> {
+    flatflow_bag::Bag::open(path).map_err(|source| RuntimeError::OpenBag {
+        path: path.to_owned(),
+        source,
+    })
+}

@@ -49,10 +49,7 @@ impl Playback {
 /// Replays the bag at `path` onto `endpoint`; returns the messages played.
 pub fn replay(path: &Path, endpoint: &Endpoint, p: &Playback) -> Result<usize> {
     p.check()?;
-    let bag = Bag::open(path).map_err(|source| RuntimeError::OpenBag {
-        path: path.to_owned(),
-        source,
-    })?;
+    let bag = crate::open_bag(path)?;
     endpoint.prepare();
     match endpoint {
         Endpoint::Iceoryx2 { namespace } => play(&IceoryxBus::new(namespace)?, &bag, p),

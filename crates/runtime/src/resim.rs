@@ -131,10 +131,7 @@ pub fn resim(
     kind: ServiceKind,
     change: impl FnOnce(&mut RunConfig),
 ) -> Result<ResimReport> {
-    let bag = Bag::open(bag_path).map_err(|source| RuntimeError::OpenBag {
-        path: bag_path.to_path_buf(),
-        source,
-    })?;
+    let bag = crate::open_bag(bag_path)?;
     let text = bag
         .metadata
         .get("run_config")

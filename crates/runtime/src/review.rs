@@ -238,10 +238,7 @@ pub fn fly_whatif(recorded: &Bag, path: &Path, changes: &[String], out: &Path) -
     let cfg = flatflow_analysis::run_config(recorded, path)?;
     let cfg = changed_config(&cfg, changes)?;
     run_inproc(&cfg, out, ServiceOptions::default())?;
-    Bag::open(out).map_err(|source| RuntimeError::OpenBag {
-        path: out.to_owned(),
-        source,
-    })
+    crate::open_bag(out)
 }
 
 /// How the timeline is served.
@@ -345,7 +342,8 @@ pub fn serve(
     eprintln!("Foxglove review: {url} (Open connection > Foxglove WebSocket), {messages} messages");
     let stop = interrupt_flag()?;
     if o.wait_viewer {
-        wait_viewer(&view, &stop)?;
+        eprintln!("waiting for a Foxglove client to subscribe");
+        crate::watching::wait_for_viewer(&view, &stop)?;
         if !o.paused {
             let request = Request {
                 play: true,
@@ -420,18 +418,6 @@ fn sleep_until_due(shared: &Shared, requests: u64) {
     drop(shared.wake.wait_timeout(player, wait));
 }
 
-fn wait_viewer(view: &FoxgloveView, stop: &AtomicBool) -> Result<()> {
-    eprintln!("waiting for a Foxglove client to subscribe");
-    while view.subscriptions() == 0 {
-        if stop.load(Ordering::SeqCst) {
-            let while_ = crate::Interruption::WaitingForViewer;
-            return Err(RuntimeError::Interrupted { while_ });
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    Ok(())
-}
-
 /// The timeline and channels of `recordings`, of the messages `keep` takes.
 pub fn timeline_of(
     recordings: &[Recording],
@@ -439,7 +425,7 @@ pub fn timeline_of(
 ) -> Result<(Timeline, Vec<LiveChannel>)> {
     let (mut all, mut chans) = (Vec::new(), Vec::new());
     for r in recordings {
-        all.extend(entries(open(&r.path)?, &r.path, &r.prefix, keep));
+        all.extend(entries(crate::open_bag(&r.path)?, &r.path, &r.prefix, keep));
         chans.extend(recording_channels(&r.prefix));
     }
     Ok((Timeline::new(all), chans))
@@ -452,7 +438,7 @@ pub fn whatif_timeline(
     changes: &[String],
     out: &Path,
 ) -> Result<(Timeline, Vec<LiveChannel>)> {
-    let recorded = open(path)?;
+    let recorded = crate::open_bag(path)?;
     let whatif = fly_whatif(&recorded, path, changes, out)?;
     let topic = format!("{WHATIF}{DIVERGENCE_TOPIC}");
     let apart = floats(&topic, divergence(&recorded, &whatif));
@@ -463,13 +449,6 @@ pub fn whatif_timeline(
     chans.extend(recording_channels(WHATIF));
     chans.push(float_channel(&topic));
     Ok((Timeline::new(all), chans))
-}
-
-fn open(path: &Path) -> Result<Bag> {
-    Bag::open(path).map_err(|source| RuntimeError::OpenBag {
-        path: path.to_owned(),
-        source,
-    })
 }
 
 #[cfg(test)]

@@ -167,14 +167,19 @@ fn start_view(addr: SocketAddr, wait: bool, interrupted: &AtomicBool) -> Result<
     eprintln!("Foxglove live view: {url} (Open connection > Foxglove WebSocket)");
     if wait {
         eprintln!("waiting for a Foxglove client to subscribe at {url}");
-        while v.subscriptions() == 0 {
-            if interrupted.load(Ordering::SeqCst) {
-                return Err(RuntimeError::Interrupted {
-                    while_: Interruption::WaitingForViewer,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
+        wait_for_viewer(&v, interrupted)?;
     }
     Ok(v)
+}
+
+/// Returns once a client of `view` has subscribed to a channel (an error if interrupted).
+pub(crate) fn wait_for_viewer(view: &FoxgloveView, interrupted: &AtomicBool) -> Result<()> {
+    while view.subscriptions() == 0 {
+        if interrupted.load(Ordering::SeqCst) {
+            let while_ = Interruption::WaitingForViewer;
+            return Err(RuntimeError::Interrupted { while_ });
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
 }

@@ -131,8 +131,9 @@ pub struct Counted<P> {
 
 impl<M: Message, P: Publisher<M>> Publisher<M> for Counted<P> {
     fn publish(&mut self, msg: M) -> Result<(), BusError> {
-        let inner = &mut self.inner;
-        let sent = self.stages.time(Stage::Publishing, || inner.publish(msg));
+        let t0 = Instant::now();
+        let sent = self.inner.publish(msg);
+        self.stages.add(Stage::Publishing, t0);
         self.count.store(self.inner.published(), Ordering::Relaxed);
         sent
     }
@@ -162,15 +163,16 @@ impl<M: Message, S: Subscriber<M>> Subscriber<M> for Checked<S> {
         let mut skipped = 0;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            let inner = &mut self.inner;
-            let got = self
-                .stages
-                .time(Stage::Waiting, || inner.recv_timeout(left));
+            let t0 = Instant::now();
+            let got = self.inner.recv_timeout(left);
+            self.stages.add(Stage::Waiting, t0);
             let malformed = self.inner.rejected();
             self.refusals.malformed.store(malformed, Ordering::Relaxed);
             let Some(m) = got? else { return Ok(None) };
-            let checker = &mut self.checker;
-            match self.stages.time(Stage::Checking, || checker.check(&m)) {
+            let t0 = Instant::now();
+            let checked = self.checker.check(&m);
+            self.stages.add(Stage::Checking, t0);
+            match checked {
                 Ok(()) => return Ok(Some(m)),
                 Err(why) => {
                     let n = self.refusals.implausible.fetch_add(1, Ordering::Relaxed) + 1;

@@ -42,13 +42,11 @@ impl Default for Stages {
 }
 
 impl Stages {
-    /// Runs `f`, adding its wall time to `stage`.
-    pub fn time<T>(&self, stage: Stage, f: impl FnOnce() -> T) -> T {
-        let t0 = Instant::now();
-        let out = f();
+    /// Adds the wall time since `t0` to `stage`. Taken as a start instant rather than a
+    /// closure around the work: a received window (14 KB) then is not moved through it.
+    pub fn add(&self, stage: Stage, t0: Instant) {
         let ns = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
         self.ns[stage as usize].fetch_add(ns, Ordering::Relaxed);
-        out
     }
 
     /// Microseconds in `stage` so far.
@@ -80,12 +78,10 @@ mod tests {
     #[test]
     fn each_stage_adds_up_what_ran_in_it() {
         let s = Stages::default();
-        let got = s.time(Stage::Waiting, || {
-            std::thread::sleep(Duration::from_millis(5));
-            7
-        });
-        assert_eq!(got, 7);
-        s.time(Stage::Publishing, || ());
+        let t0 = Instant::now();
+        std::thread::sleep(Duration::from_millis(5));
+        s.add(Stage::Waiting, t0);
+        s.add(Stage::Publishing, Instant::now());
         assert!(s.us(Stage::Waiting) >= 5_000, "{}", s.us(Stage::Waiting));
         assert_eq!(s.us(Stage::Checking), 0);
         assert!(s.us(Stage::Publishing) < s.us(Stage::Waiting));

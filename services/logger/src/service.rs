@@ -132,25 +132,25 @@ impl<B: Bus> LoggerService<B> {
             } else {
                 Duration::from_millis(50)
             };
-            let sample = self.stages.time(Stage::Waiting, || {
-                match self.raw.recv_timeout(Duration::ZERO)? {
-                    Some(s) => Ok::<_, LoggerError>(Some(s)),
-                    None if stopping => Ok(None),
-                    None => {
-                        // Queue empty: nap before blocking, so that the logger drains bursts
-                        // instead of waking once per message. It is a sink, never on the
-                        // lock-step path; the queues (128 per publisher) absorb a nap.
-                        std::thread::sleep(NAP);
-                        Ok(self.raw.recv_timeout(wait)?)
-                    }
+            let t0 = Instant::now();
+            let sample = match self.raw.recv_timeout(Duration::ZERO)? {
+                Some(s) => Some(s),
+                None if stopping => None,
+                None => {
+                    // Queue empty: nap before blocking, so that the logger drains bursts
+                    // instead of waking once per message. It is a sink, never on the
+                    // lock-step path; the queues (128 per publisher) absorb a nap.
+                    std::thread::sleep(NAP);
+                    self.raw.recv_timeout(wait)?
                 }
-            })?;
+            };
+            self.stages.add(Stage::Waiting, t0);
             match sample {
                 Some(sample) => {
                     // Only a report the recorder believed counts towards the end of the run.
-                    let recorder = &mut self.recorder;
-                    let record = || recorder.record(sample.topic, &sample.bytes);
-                    let recorded = self.stages.time(Stage::Recording, record)?;
+                    let t0 = Instant::now();
+                    let recorded = self.recorder.record(sample.topic, &sample.bytes)?;
+                    self.stages.add(Stage::Recording, t0);
                     recorded_any |= recorded;
                     if recorded && sample.topic == topics::REPORT.name {
                         if let Ok(r) = decode::<Report>(&sample.bytes) {
@@ -231,9 +231,9 @@ impl<B: Bus> LoggerService<B> {
             tracing::warn!(topic = %s.topic, reported = s.reported, recorded = s.recorded, "messages missing from the bag");
         }
         let started = Instant::now();
-        let (recorder, stages) = (self.recorder, self.stages);
-        outcome.stats = stages.time(Stage::Recording, || recorder.finish())?;
-        stages.log(ServiceKind::Logger.name());
+        outcome.stats = self.recorder.finish()?;
+        self.stages.add(Stage::Recording, started);
+        self.stages.log(ServiceKind::Logger.name());
         // Said at info: when a logger outlives its plant, this tells whether the bag got done.
         tracing::info!(
             recorded = outcome.stats.recorded_total(),
